@@ -1,0 +1,25 @@
+"""Imports flow one way: envs know nothing of policies, the learning core knows nothing of robosuite."""
+
+import subprocess
+import sys
+
+import pytest
+
+
+def _modules_after_import(module: str) -> set[str]:
+    code = f"import sys, {module}; print('\\n'.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return set(out.split())
+
+
+@pytest.mark.parametrize(
+    "module, forbidden",
+    [
+        ("vt_slac", {"robosuite", "mujoco", "lerobot", "vt_robosuite"}),
+        ("vt_robosuite", {"torch", "vt_slac", "lerobot", "robosuite"}),  # registration alone stays light
+        ("vt_robosuite.envs.gym_env", {"torch", "vt_slac", "lerobot", "lerobot_policy_vt_slac"}),
+    ],
+)
+def test_import_direction(module, forbidden):
+    loaded = {name.split(".")[0] for name in _modules_after_import(module)}
+    assert not (loaded & forbidden), f"importing {module} pulled in {sorted(loaded & forbidden)}"

@@ -1,0 +1,38 @@
+"""`vt-slac` console entry point: one subcommand per module, each with `add_arguments(parser)` and `run(args)`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> (module, one-line help). Modules are imported only when their subcommand runs, so
+# `vt-slac --help` stays fast and a broken optional dependency only affects its own subcommand.
+SUBCOMMANDS = {
+    "train": ("vt_robosuite.app.train", "train SLAC online in a vt_robosuite task (default: the README's main job)"),
+    "eval": ("vt_robosuite.app.evaluate", "evaluate a checkpoint (local folder or Hub id) in robosuite"),
+    "compare": ("vt_robosuite.app.compare", "run a task x encoder x seed grid and draw the comparison"),
+    "record": ("vt_robosuite.app.record", "record rollouts (expert or policy) as a LeRobotDataset"),
+    "push": ("vt_robosuite.app.publish", "upload a checkpoint with its model card to the Hugging Face Hub"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv:
+        argv = ["train"]  # the README's main job
+    parser = argparse.ArgumentParser(prog="vt-slac")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{" + ",".join(SUBCOMMANDS) + "}")
+    wanted = argv[0]
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        sub_parser = sub.add_parser(name, help=help_text, description=help_text)
+        sub_parser.set_defaults(_module=module_name)
+        if name == wanted:
+            importlib.import_module(module_name).add_arguments(sub_parser)
+    args = parser.parse_args(argv)
+    module = importlib.import_module(args._module)
+    return int(module.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
