@@ -1,0 +1,95 @@
+"""Run logs: CSV files (the curve's source of truth), TensorBoard, and wandb when asked for."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+EVAL_CSV = "metrics.csv"  # one row per evaluation: the learning curve
+TRAIN_CSV = "train_episodes.csv"  # one row per training episode, with the latest losses
+EVAL_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates", "wall_time_s",
+                "eval_success_rate", "eval_return_mean", "eval_return_std", "eval_score", "eval_episodes")
+TRAIN_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates", "wall_time_s",
+                 "episode_return", "episode_success", "episode_length", "phase",
+                 "model_loss", "actor_loss", "critic_loss", "alpha")
+
+
+class CsvLog:
+    """Append-only CSV with a fixed header; extra keys are ignored, missing ones left empty."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...]):
+        self.path, self.columns = Path(path), columns
+        if not self.path.exists():
+            with open(self.path, "w", newline="") as handle:
+                csv.writer(handle).writerow(columns)
+
+    def append(self, row: dict) -> None:
+        with open(self.path, "a", newline="") as handle:
+            csv.DictWriter(handle, self.columns, extrasaction="ignore").writerow(
+                {k: _format(row.get(k)) for k in self.columns})
+            handle.flush()
+            os.fsync(handle.fileno())
+
+    def truncate_after(self, env_steps: int) -> None:
+        """Drop rows logged after a checkpoint (a resume replays those steps; the curve must not count them twice)."""
+        rows = read_csv(self.path)
+        kept = [r for r in rows if int(float(r["env_steps"])) <= env_steps]
+        tmp = self.path.with_suffix(".tmp")
+        with open(tmp, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, self.columns, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(kept)
+        os.replace(tmp, self.path)
+
+
+def _format(value):
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return value
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+class RunLogger:
+    """Fans scalars out to the CSV files, TensorBoard, and optionally wandb."""
+
+    def __init__(self, run_dir: Path, resume_env_steps: int | None, use_wandb: bool = False, run_name: str = "",
+                 config: dict | None = None):
+        self.eval_csv = CsvLog(run_dir / EVAL_CSV, EVAL_COLUMNS)
+        self.train_csv = CsvLog(run_dir / TRAIN_CSV, TRAIN_COLUMNS)
+        if resume_env_steps is not None:
+            self.eval_csv.truncate_after(resume_env_steps)
+            self.train_csv.truncate_after(resume_env_steps)
+        from torch.utils.tensorboard import SummaryWriter
+
+        # purge_step hides events a killed run logged after its last checkpoint.
+        self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=resume_env_steps)
+        self.wandb = None
+        if use_wandb:
+            try:
+                import wandb
+            except ImportError:
+                raise RuntimeError("--wandb was given but wandb is not installed (uv pip install wandb)") from None
+            self.wandb = wandb.init(project="vt-robosuite", name=run_name, config=config, resume="allow",
+                                    dir=str(run_dir))
+
+    def scalars(self, prefix: str, values: dict, step: int) -> None:
+        numeric = {k: float(v) for k, v in values.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+        for key, value in numeric.items():
+            self.tb.add_scalar(f"{prefix}/{key}", value, step)
+        if self.wandb is not None:
+            self.wandb.log({f"{prefix}/{k}": v for k, v in numeric.items()}, step=step)
+
+    def flush(self) -> None:
+        self.tb.flush()
+
+    def close(self) -> None:
+        self.tb.close()
+        if self.wandb is not None:
+            self.wandb.finish()

@@ -1,0 +1,71 @@
+"""Figures: a run's learning curve and the encoder comparison (the paper's Figures 4/5 analog)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: str) -> None:
+    """Eval success rate and return against env steps, with the random policy measured in the same run as a line."""
+    plt = _pyplot()
+    steps = np.array([float(r["env_steps"]) for r in rows])
+    success = np.array([float(r["eval_success_rate"]) for r in rows])
+    returns = np.array([float(r["eval_return_mean"]) for r in rows])
+    spread = np.array([float(r["eval_return_std"] or 0) for r in rows])
+    fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    ax_s.plot(steps, success, "o-", color="C0", label="SLAC (deterministic actor)")
+    ax_r.plot(steps, returns, "o-", color="C0", label="SLAC (deterministic actor)")
+    ax_r.fill_between(steps, returns - spread, returns + spread, color="C0", alpha=0.2)
+    if baseline:
+        ax_s.axhline(baseline["success_rate"], color="C3", ls="--", label="random policy (this run)")
+        ax_r.axhline(baseline["return_mean"], color="C3", ls="--", label="random policy (this run)")
+    ax_s.set(xlabel="env steps", ylabel="eval success rate", ylim=(-0.03, 1.03), title="success")
+    ax_r.set(xlabel="env steps", ylabel="eval return (mean ± std)", title="return")
+    for ax in (ax_s, ax_r):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate") -> None:
+    """`curves[task][encoder]` = list of per-seed (steps, values) arrays; mean ± std across seeds on a shared grid."""
+    plt = _pyplot()
+    tasks = list(curves)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False, constrained_layout=True)
+    for ax, task in zip(axes[0], tasks):
+        for i, (encoder, runs) in enumerate(curves[task].items()):
+            grid, values = align_seeds(runs)
+            if grid.size == 0:
+                continue
+            mean, std = values.mean(0), values.std(0)
+            ax.plot(grid, mean, "o-", ms=3, color=f"C{i}", label=f"{encoder} (n={len(runs)})")
+            ax.fill_between(grid, mean - std, mean + std, color=f"C{i}", alpha=0.2)
+        ax.set(title=task, xlabel="env steps", ylabel=metric.replace("_", " "))
+        if metric == "eval_success_rate":
+            ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def align_seeds(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Put seeds on the eval steps of the shortest run (linear interpolation), so mean/std are taken pointwise."""
+    runs = [(np.asarray(s, float), np.asarray(v, float)) for s, v in runs if len(s)]
+    if not runs:
+        return np.array([]), np.zeros((0, 0))
+    reference = min(runs, key=lambda r: r[0][-1])[0]
+    return reference, np.stack([np.interp(reference, s, v) for s, v in runs])

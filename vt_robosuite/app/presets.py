@@ -1,0 +1,72 @@
+"""Training schedules: what the loop does when (collection, pre-training, updates, evaluation, checkpoints).
+
+The learning core's hyperparameters live in `vt_slac.config.SlacConfig`; a preset only overrides the few of them that
+decide the cost of an update (`slac_overrides`), so the paper's values stay the defaults everywhere else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Schedule:
+    total_env_steps: int
+    initial_random_steps: int  # uniform random actions before any learning (SLAC's initial collection)
+    pretrain_model_updates: int  # latent-model updates on that data before the actor-critic starts
+    update_every: int = 1  # env steps between update rounds
+    model_updates_per_round: int = 1
+    actor_critic_updates_per_round: int = 1
+    eval_every_episodes: int = 10
+    eval_episodes: int = 10
+    baseline_episodes: int = 10  # random-policy episodes measured in the same run, drawn as a line on the curve
+    checkpoint_every_steps: int = 5_000
+    keep_checkpoints: int = 2
+    replay_capacity: int = 100_000
+    camera_size: int = 84
+    video: bool = True
+    slac_overrides: dict = field(default_factory=dict)
+
+
+def _paper(task: str) -> Schedule:
+    # The original schedule: 10k random steps and 10k model pre-training updates (50k each for Push), then one model
+    # and one actor-critic update per env step, evaluation every 10 episodes over 10 episodes. The total is not part
+    # of the original recipe per task; 200k env steps is where its curves flatten out (override with --steps).
+    warmup = 50_000 if task == "Push-v0" else 10_000
+    return Schedule(
+        total_env_steps=200_000,
+        initial_random_steps=warmup,
+        pretrain_model_updates=warmup,
+        checkpoint_every_steps=10_000,
+    )
+
+
+def _cpu_quick(task: str) -> Schedule:
+    # Sized by measurement on the 2-core CPU machine so that `vt-slac train` (DoorOpen-v0, fusion) ends within 15
+    # minutes including env creation, the random baseline, evaluations, the video and the checkpoints
+    # (docs/training.md has the measured numbers). Smaller images and batches make an update ~10x cheaper; one update
+    # round every 2 env steps keeps the update-to-data ratio at 1/2 of the paper's.
+    return Schedule(
+        total_env_steps=6_000,
+        initial_random_steps=1_000,
+        pretrain_model_updates=500,
+        update_every=2,
+        eval_every_episodes=5,
+        eval_episodes=5,
+        baseline_episodes=5,
+        checkpoint_every_steps=2_000,
+        replay_capacity=20_000,
+        camera_size=64,
+        slac_overrides={},
+    )
+
+
+PRESETS = {"cpu-quick": _cpu_quick, "paper": _paper}
+
+
+def make_schedule(preset: str, task: str) -> Schedule:
+    from vt_robosuite.app.tasks import UsageError
+
+    if preset not in PRESETS:
+        raise UsageError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
+    return PRESETS[preset](task)

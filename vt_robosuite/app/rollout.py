@@ -1,0 +1,114 @@
+"""Episodes in an environment: the deterministic actor (evaluation), the random policy (baseline), recorded ones."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from vt_robosuite.app.stats import wilson_interval
+
+SCORE_PER_SUCCESS = 25.0  # the original paper reports 25 x success rate as its evaluation score
+
+
+@dataclass
+class Episode:
+    episode_return: float
+    success: bool  # `info["is_success"]` at any step of the episode
+    length: int
+    frames: list = field(default_factory=list, repr=False)
+    wrenches: list = field(default_factory=list, repr=False)
+
+
+@dataclass
+class EvalSummary:
+    episodes: int
+    successes: int
+    success_rate: float
+    success_ci95: tuple[float, float]
+    return_mean: float
+    return_std: float
+    score: float
+    returns: list[float]
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def summarize(episodes: list[Episode]) -> EvalSummary:
+    returns = np.array([e.episode_return for e in episodes], dtype=float)
+    successes = int(sum(e.success for e in episodes))
+    n = len(episodes)
+    return EvalSummary(n, successes, successes / n, wilson_interval(successes, n), float(returns.mean()),
+                       float(returns.std()), SCORE_PER_SUCCESS * successes / n, returns.round(4).tolist())
+
+
+def make_history(slac):
+    """The learning core's observation history for `slac` (last S frames, last S-1 actions)."""
+    from vt_slac.algorithm import ObservationHistory
+
+    return ObservationHistory(slac.config.seq_len, slac.vt_shapes["action_dim"])
+
+
+def run_episode(env, seed: int | None, policy=None, record: bool = False, action_rng=None) -> Episode:
+    """One episode. `policy(history) -> action`; None means uniform random actions from `action_rng`."""
+    obs, info = env.reset(seed=seed)
+    history = policy.new_history() if policy is not None else None
+    if history is not None:
+        history.reset(obs)
+    episode = Episode(0.0, False, 0)
+    if record:
+        _record(env, obs, episode)
+    while True:
+        if policy is None:
+            low, high = env.action_space.low, env.action_space.high
+            action = action_rng.uniform(low, high).astype(np.float32)
+        else:
+            action = policy(history)
+        obs, reward, terminated, truncated, info = env.step(action)
+        episode.episode_return += float(reward)
+        episode.length += 1
+        episode.success |= bool(info.get("is_success", False))
+        if history is not None:
+            history.append(action, obs)
+        if record:
+            _record(env, obs, episode)
+        if terminated or truncated:
+            return episode
+
+
+def _record(env, obs, episode: Episode) -> None:
+    frame = env.render() if getattr(env, "render_mode", None) == "rgb_array" else None
+    episode.frames.append(np.asarray(frame if frame is not None else obs["pixels"], dtype=np.uint8))
+    episode.wrenches.append(np.asarray(obs["wrench"], dtype=np.float32))
+
+
+class DeterministicActor:
+    """Callable policy for evaluation: the actor's mean action given the observation history."""
+
+    def __init__(self, slac, deterministic: bool = True):
+        self.slac, self.deterministic = slac, deterministic
+
+    def new_history(self):
+        return make_history(self.slac)
+
+    def __call__(self, history) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            return np.asarray(self.slac.act(history, self.deterministic), dtype=np.float32)
+
+
+def evaluate(env, slac, episodes: int, base_seed: int) -> EvalSummary:
+    actor = DeterministicActor(slac)
+    was_training = slac.training
+    slac.eval()
+    try:
+        return summarize([run_episode(env, base_seed + i, actor) for i in range(episodes)])
+    finally:
+        slac.train(was_training)
+
+
+def random_baseline(env, episodes: int, base_seed: int, action_seed: int) -> EvalSummary:
+    rng = np.random.default_rng(action_seed)
+    return summarize([run_episode(env, base_seed + i, None, action_rng=rng) for i in range(episodes)])

@@ -1,0 +1,98 @@
+"""`vt-slac train`: online SLAC in a vt_robosuite task. No flags = the README's main job (DoorOpen-v0, fusion, cpu-quick)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from vt_robosuite.app.presets import PRESETS
+from vt_robosuite.app.tasks import ENCODERS, UsageError
+
+DEFAULTS = {"task": "DoorOpen-v0", "encoder": "fusion", "seed": 0, "preset": "cpu-quick"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    # Defaults are None so that --resume can tell which flags the user actually gave.
+    parser.add_argument("--task", help=f"task name (default {DEFAULTS['task']}; ToyReach-v0 is a fast numpy toy)")
+    parser.add_argument("--encoder", help=f"one of {', '.join(ENCODERS)} (default {DEFAULTS['encoder']})")
+    parser.add_argument("--seed", type=int, help="seed (default 0)")
+    parser.add_argument("--steps", type=int, help="total env steps (default: the preset's)")
+    parser.add_argument("--preset", help=f"one of {', '.join(PRESETS)} (default {DEFAULTS['preset']})")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/<task>-<encoder>-s<seed>-<time>/)")
+    parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: cpu, or the resumed run's)")
+    parser.add_argument("--resume", type=Path, metavar="DIR",
+                        help="continue a run: its folder (latest checkpoint) or one checkpoint folder")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a schedule or SlacConfig field, e.g. --set eval_episodes=20 "
+                             "--set slac.batch_size_sac=64 (repeatable)")
+    parser.add_argument("--wandb", action="store_true", help="also log to Weights & Biases (if installed)")
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm bar (for logs)")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except UsageError as error:
+        print(f"vt-slac train: error: {error}", file=sys.stderr)
+        return 2
+    except Exception as error:
+        from vt_robosuite.app.checkpoint import CheckpointError
+
+        if isinstance(error, CheckpointError):
+            print(f"vt-slac train: error: {error}", file=sys.stderr)
+            return 2
+        raise
+
+
+def _run(args: argparse.Namespace) -> int:
+    import torch
+
+    from vt_robosuite.app import checkpoint as ckpt
+    from vt_robosuite.app.run_config import (build_run_config, check_resume_flags, default_run_dir,
+                                             read_run_config, write_run_config)
+    from vt_robosuite.app.trainer import Trainer
+
+    torch.set_num_threads(max(1, min(torch.get_num_threads(), 16)))
+    if args.resume is not None:
+        if args.out is not None:
+            raise UsageError("--resume continues a run in its own folder; --out cannot be combined with it")
+        checkpoint = ckpt.find_checkpoint(args.resume) if args.resume.is_dir() else None
+        if checkpoint is None:
+            raise UsageError(f"--resume {args.resume}: no such folder")
+        run_dir = checkpoint.parent.parent
+        config = read_run_config(run_dir)
+        check_resume_flags(config, task=args.task, encoder=args.encoder, seed=args.seed, preset=args.preset,
+                           overrides=args.overrides)
+        if args.steps is not None:
+            config.schedule.total_env_steps = args.steps
+        if args.device is not None:
+            config.device = args.device
+        _check_device(config.device)
+        loaded = ckpt.load_checkpoint(checkpoint, device=config.device)
+        write_run_config(config, run_dir)
+        trainer = Trainer(config, run_dir, resume=loaded, progress=not args.no_progress)
+        print(f"resuming {run_dir} from {checkpoint.name} at {trainer.counters.env_steps} env steps")
+        return trainer.train()
+
+    config = build_run_config(
+        args.task or DEFAULTS["task"], args.encoder or DEFAULTS["encoder"],
+        DEFAULTS["seed"] if args.seed is None else args.seed, args.preset or DEFAULTS["preset"],
+        args.device or "cpu", args.steps, args.overrides, args.wandb,
+    )
+    _check_device(config.device)
+    run_dir = args.out or default_run_dir(config)
+    if (run_dir / "run.json").exists():
+        raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
+    write_run_config(config, run_dir)
+    print(f"run folder: {run_dir}")
+    return Trainer(config, run_dir, progress=not args.no_progress).train()
+
+
+def _check_device(device: str) -> None:
+    import torch
+
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(f"--device {device}: CUDA is not available on this machine (use --device cpu)")
+    if not (device == "cpu" or device.startswith("cuda")):
+        raise UsageError(f"--device {device}: expected cpu, cuda or cuda:N")

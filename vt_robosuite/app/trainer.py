@@ -1,0 +1,427 @@
+"""The online SLAC loop: random collection, model pre-training, then env steps alternating with updates, periodic
+evaluation, checkpoints that resume the same run, and the run's curve and video at the end."""
+
+from __future__ import annotations
+
+import json
+import random
+import signal
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vt_robosuite.app import checkpoint as ckpt
+from vt_robosuite.app import rollout
+from vt_robosuite.app.metrics import RunLogger, read_csv
+from vt_robosuite.app.run_config import RunConfig
+from vt_robosuite.app.tasks import make_env
+
+STATE_VERSION = 1
+BASELINE_FILE = "baseline.json"
+SUMMARY_FILE = "summary.json"
+CURVE_FILE = "curve.png"
+VIDEO_FILE = "eval_episode.mp4"
+
+
+@dataclass
+class Counters:
+    env_steps: int = 0
+    episodes: int = 0  # completed training episodes (an episode cut by a resume is not counted)
+    model_updates: int = 0  # including pre-training
+    actor_critic_updates: int = 0
+    pretrain_updates: int = 0
+    evaluations: int = 0
+    wall_time_s: float = 0.0  # summed over every session of this run
+    sessions: int = 0
+
+
+def eval_seed(config: RunConfig) -> int:
+    """Evaluation episodes reuse the same seeds every time (and for the random baseline), so points compare."""
+    return 1_000_000 + 10_000 * config.seed
+
+
+class Trainer:
+    def __init__(self, config: RunConfig, run_dir: Path, resume: ckpt.LoadedCheckpoint | None = None,
+                 progress: bool = True):
+        import torch
+
+        self.config, self.run_dir, self.progress = config, Path(run_dir), progress
+        self.schedule = config.schedule
+        self.device = config.device
+        self.stop_signal: str | None = None
+        self.counters = Counters()
+        self.baseline: dict | None = None
+        self.last_eval: dict | None = None
+        self.action_rng = np.random.default_rng(config.seed)
+        self._seed_everything(config.seed)
+        self.env = make_env(config.task, train=True, camera_size=self.schedule.camera_size)
+        self.eval_env = make_env(config.task, train=False, camera_size=self.schedule.camera_size)
+        obs_space = self.env.observation_space
+        action_dim = int(np.prod(self.env.action_space.shape))
+        history_len = int(obs_space["wrench_history"].shape[0])
+        image_shape = tuple(obs_space["pixels"].shape)
+        if resume is None:
+            from vt_robosuite.app.policy_io import build_slac
+
+            self.slac = build_slac(config.slac_config(), action_dim, history_len, self.device)
+        else:
+            self.slac = resume.slac.to(self.device)
+            self._check_matches(resume, action_dim, history_len)
+        from vt_slac.replay import SequenceReplay
+
+        self.replay = SequenceReplay(self.schedule.replay_capacity, image_shape, action_dim, history_len,
+                                     config.slac_config().seq_len)
+        self.history = rollout.make_history(self.slac)
+        self.batch_sizes = _batch_sizes(self.slac.config)
+        if resume is not None:
+            self._restore(resume)
+        self.logger = RunLogger(self.run_dir, self.counters.env_steps if resume else None, config.wandb,
+                                self.run_dir.name, json.loads(config.to_json()))
+        self.actor = rollout.DeterministicActor(self.slac, deterministic=False)
+        self.losses: dict = {}
+        self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
+        torch.backends.cudnn.benchmark = self.device.startswith("cuda")
+
+    # --- setup / state -------------------------------------------------------------------------------------------
+
+    @staticmethod
+    def _seed_everything(seed: int) -> None:
+        import torch
+
+        random.seed(seed)
+        np.random.seed(seed)
+        torch.manual_seed(seed)
+
+    def _check_matches(self, resume: ckpt.LoadedCheckpoint, action_dim: int, history_len: int) -> None:
+        stored = resume.slac.config
+        path = resume.path / ckpt.POLICY_DIR / "config.json"
+        if getattr(stored, "encoder", self.config.encoder) != self.config.encoder:
+            raise ckpt.CheckpointError(f"{path} holds encoder {stored.encoder!r} but the run uses "
+                                       f"{self.config.encoder!r}")
+        if asdict(stored) != asdict(self.config.slac_config()):
+            diff = {k: (v, getattr(self.config.slac_config(), k)) for k, v in asdict(stored).items()
+                    if v != getattr(self.config.slac_config(), k)}
+            raise ckpt.CheckpointError(f"{path} does not match the run's config (checkpoint, run): {diff}")
+        if resume.slac.vt_shapes != {"action_dim": action_dim, "wrench_history_len": history_len}:
+            raise ckpt.CheckpointError(f"{path} was built for {resume.slac.vt_shapes}, the task {self.config.task} "
+                                       f"has action_dim={action_dim}, wrench_history_len={history_len}")
+        state = resume.trainer_state
+        if state.get("task") != self.config.task or state.get("encoder") != self.config.encoder:
+            raise ckpt.CheckpointError(f"{resume.path / ckpt.TRAINER_STATE} is from task {state.get('task')!r} / "
+                                       f"encoder {state.get('encoder')!r}, the run is {self.config.task!r} / "
+                                       f"{self.config.encoder!r}")
+
+    def trainer_state(self) -> dict:
+        import torch
+
+        rng = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
+               "actions": self.action_rng.bit_generator.state,
+               "train_env": _env_rng_state(self.env), "eval_env": _env_rng_state(self.eval_env)}
+        if torch.cuda.is_available():
+            rng["cuda"] = torch.cuda.get_rng_state_all()
+        return {
+            "version": STATE_VERSION, "task": self.config.task, "encoder": self.config.encoder,
+            "counters": asdict(self.counters), "baseline": self.baseline, "last_eval": self.last_eval,
+            "optimizers": {name: opt.state_dict() for name, opt in self.slac.optimizers.items()},
+            "rng": rng,
+        }
+
+    def _restore(self, resume: ckpt.LoadedCheckpoint) -> None:
+        import torch
+
+        state = resume.trainer_state
+        self.counters = Counters(**state["counters"])
+        self.baseline, self.last_eval = state["baseline"], state["last_eval"]
+        for name, opt in self.slac.optimizers.items():
+            if name not in state["optimizers"]:
+                raise ckpt.CheckpointError(f"{resume.path / ckpt.TRAINER_STATE} has no state for optimizer {name!r}")
+            opt.load_state_dict(state["optimizers"][name])
+        rng = state["rng"]
+        random.setstate(rng["python"])
+        np.random.set_state(rng["numpy"])
+        torch.set_rng_state(rng["torch"])
+        if "cuda" in rng and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(rng["cuda"])
+        self.action_rng.bit_generator.state = rng["actions"]
+        _set_env_rng_state(self.env, rng["train_env"])
+        _set_env_rng_state(self.eval_env, rng["eval_env"])
+        if resume.replay_state is None:
+            raise ckpt.CheckpointError(f"{resume.path / ckpt.REPLAY} is missing: cannot resume without the replay")
+        self.replay.load_state_dict(resume.replay_state)
+
+    def save(self, reason: str) -> Path | None:
+        name = ckpt.checkpoint_name(self.counters.env_steps,
+                                    self.counters.pretrain_updates if self._pretraining() else 0)
+        self._sync_wall_time()
+        meta = {"reason": reason, "env_steps": self.counters.env_steps, "task": self.config.task,
+                "encoder": self.config.encoder, "seed": self.config.seed}
+        try:
+            path = ckpt.save_checkpoint(self.run_dir, name, self.slac, self.trainer_state(), self.replay.state_dict(),
+                                        keep=self.schedule.keep_checkpoints, meta=meta)
+        except ckpt.CheckpointError as error:
+            self._print(f"WARNING: {error}")
+            return None
+        return path
+
+    # --- the loop ------------------------------------------------------------------------------------------------
+
+    def _pretraining(self) -> bool:
+        return (self.counters.env_steps >= self.schedule.initial_random_steps
+                and self.counters.pretrain_updates < self.schedule.pretrain_model_updates)
+
+    def _collecting(self) -> bool:
+        return self.counters.env_steps < self.schedule.initial_random_steps
+
+    def train(self) -> int:
+        """Run to `total_env_steps` (or until SIGINT/SIGTERM). Returns the exit status."""
+        self._session_start = time.monotonic()
+        self._wall_at_start = self.counters.wall_time_s
+        self.counters.sessions += 1
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._bar = self._make_bar()
+        try:
+            if self.baseline is None:
+                self._measure_baseline()
+            if self.stop_signal is None:
+                self._loop()
+            if self.stop_signal is not None:
+                path = self.save(f"signal {self.stop_signal}")
+                self._write_curve()
+                self._print(f"stopped by {self.stop_signal} at {self.counters.env_steps} env steps; checkpoint "
+                            f"{path}; resume with: vt-slac train --resume {self.run_dir}")
+                return 0 if path is not None else 1
+            self._finish()
+            return 0
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            self._bar.close()
+            self.logger.close()
+            self.env.close()
+            self.eval_env.close()
+
+    def _on_signal(self, signum, frame) -> None:
+        if self.stop_signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # a second Ctrl-C: stop now, the last complete checkpoint stays valid
+        self.stop_signal = signal.Signals(signum).name
+
+    def _measure_baseline(self) -> None:
+        self._bar.set_description("random baseline")
+        summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config),
+                                          action_seed=self.config.seed + 7)
+        self.baseline = summary.as_dict()
+        (self.run_dir / BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
+        self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
+        self._print(f"random policy: success {summary.success_rate:.2f}, return {summary.return_mean:.2f} "
+                    f"over {summary.episodes} episodes")
+
+    def _start_episode(self):
+        # The very first reset seeds the env; later ones continue its RNG (restored on resume).
+        first = self.counters.env_steps == 0 and self.counters.episodes == 0
+        obs, _ = self.env.reset(seed=self.config.seed if first else None)
+        self.replay.add_first(obs)
+        self.history.reset(obs)
+        self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
+        return obs
+
+    def _loop(self) -> None:
+        s, c = self.schedule, self.counters
+        self._start_episode()
+        while self.stop_signal is None:
+            if self._pretraining():
+                self._pretrain()
+                continue
+            if c.env_steps >= s.total_env_steps:
+                return
+            self._env_step()
+
+    def _pretrain(self) -> None:
+        s, c = self.schedule, self.counters
+        self._bar.set_description("model pre-training")
+        report_every = max(1, s.pretrain_model_updates // 50)
+        while c.pretrain_updates < s.pretrain_model_updates and self.stop_signal is None:
+            self._update_model()
+            c.pretrain_updates += 1
+            if c.pretrain_updates % report_every == 0:
+                self._refresh_bar(f"pre-train {c.pretrain_updates}/{s.pretrain_model_updates}")
+        if self.stop_signal is None:
+            self.logger.scalars("train", self.losses, c.env_steps)
+            self.save("end of model pre-training")
+
+    def _env_step(self) -> None:
+        s, c = self.schedule, self.counters
+        collecting = self._collecting()
+        if collecting:
+            action = self.action_rng.uniform(self.env.action_space.low, self.env.action_space.high).astype(np.float32)
+        else:
+            action = self.actor(self.history)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        c.env_steps += 1
+        self._episode_return += float(reward)
+        self._episode_success |= bool(info.get("is_success", False))
+        self._episode_length += 1
+        self.replay.add(action, float(reward), bool(terminated), obs, bool(terminated or truncated))
+        self.history.append(action, obs)
+        if not collecting and c.env_steps % s.update_every == 0:
+            for _ in range(s.model_updates_per_round):
+                self._update_model()
+            for _ in range(s.actor_critic_updates_per_round):
+                self._update_actor_critic()
+        self._bar.update(1)
+        if terminated or truncated:
+            c.episodes += 1
+            self._log_episode("collect" if collecting else "learn")
+            if c.episodes % s.eval_every_episodes == 0:
+                self._evaluate()
+            self._start_episode()
+        if c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps:
+            self.save("periodic")
+
+    def _update_model(self) -> None:
+        batch = self._to_device(self.replay.sample(self.batch_sizes["model"]))
+        self.losses.update(_floats(self.slac.update_model(batch)))
+        self.counters.model_updates += 1
+
+    def _update_actor_critic(self) -> None:
+        batch = self._to_device(self.replay.sample(self.batch_sizes["actor_critic"]))
+        self.losses.update(_floats(self.slac.update_actor_critic(batch)))
+        self.counters.actor_critic_updates += 1
+
+    def _to_device(self, batch: dict) -> dict:
+        if self.device == "cpu":
+            return batch
+        return {k: v.to(self.device, non_blocking=True) if hasattr(v, "to") else v for k, v in batch.items()}
+
+    def _evaluate(self) -> None:
+        c = self.counters
+        self._bar.set_description("evaluating")
+        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config))
+        c.evaluations += 1
+        self._sync_wall_time()
+        self.last_eval = {"env_steps": c.env_steps, **summary.as_dict()}
+        row = {**asdict(c), "eval_success_rate": summary.success_rate, "eval_return_mean": summary.return_mean,
+               "eval_return_std": summary.return_std, "eval_score": summary.score, "eval_episodes": summary.episodes}
+        self.logger.eval_csv.append(row)
+        self.logger.scalars("eval", {"success_rate": summary.success_rate, "return_mean": summary.return_mean,
+                                     "score": summary.score}, c.env_steps)
+        self.logger.flush()
+        self._refresh_bar()
+
+    def _log_episode(self, phase: str) -> None:
+        self._sync_wall_time()
+        row = {**asdict(self.counters), "episode_return": self._episode_return,
+               "episode_success": int(self._episode_success), "episode_length": self._episode_length,
+               "phase": phase, **self.losses}
+        self.logger.train_csv.append(row)
+        self.logger.scalars("train", {"episode_return": self._episode_return,
+                                      "episode_success": float(self._episode_success), **self.losses},
+                            self.counters.env_steps)
+        self._refresh_bar()
+
+    # --- the end of a run ----------------------------------------------------------------------------------------
+
+    def _finish(self) -> None:
+        c = self.counters
+        if self.last_eval is None or self.last_eval["env_steps"] != c.env_steps:
+            self._evaluate()
+        video = self._record_video() if self.schedule.video else None
+        self.save("end of run")
+        self._write_curve()
+        self._sync_wall_time()
+        summary = {"run_dir": str(self.run_dir), "task": self.config.task, "encoder": self.config.encoder,
+                   "seed": self.config.seed, "counters": asdict(c), "final_eval": self.last_eval,
+                   "random_baseline": self.baseline, "parameters": count_parameters(self.slac),
+                   "video": str(video) if video else None}
+        (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+        self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
+                    f"{self.last_eval['success_rate']:.2f} (random {self.baseline['success_rate']:.2f}); "
+                    f"run folder {self.run_dir}")
+
+    def _record_video(self) -> Path | None:
+        from vt_robosuite.app.video import compose_frames, write_video
+
+        self._bar.set_description("recording video")
+        env = make_env(self.config.task, train=False, camera_size=self.schedule.camera_size, render=True)
+        try:
+            was_training = self.slac.training
+            self.slac.eval()
+            episode = rollout.run_episode(env, eval_seed(self.config), rollout.DeterministicActor(self.slac),
+                                          record=True)
+            self.slac.train(was_training)
+        finally:
+            env.close()
+        fps = float(env.metadata.get("render_fps", 20))
+        captions = [f"{self.config.task} {self.config.encoder} step {i}" for i in range(len(episode.frames))]
+        frames = compose_frames(episode.frames, episode.wrenches, fps, captions)
+        return write_video(frames, self.run_dir / VIDEO_FILE, fps)
+
+    def _write_curve(self) -> None:
+        from vt_robosuite.app.plots import plot_run_curve
+
+        rows = read_csv(self.run_dir / "metrics.csv")
+        if rows:
+            title = f"{self.config.task} / {self.config.encoder} / seed {self.config.seed} ({self.config.preset})"
+            plot_run_curve(rows, self.baseline, self.run_dir / CURVE_FILE, title)
+
+    # --- progress ------------------------------------------------------------------------------------------------
+
+    def _sync_wall_time(self) -> None:
+        self.counters.wall_time_s = self._wall_at_start + time.monotonic() - self._session_start
+
+    def _make_bar(self):
+        from tqdm import tqdm
+
+        return tqdm(total=self.schedule.total_env_steps, initial=self.counters.env_steps, unit="step",
+                    disable=not self.progress, dynamic_ncols=True, smoothing=0.05)
+
+    def _refresh_bar(self, description: str | None = None) -> None:
+        c = self.counters
+        elapsed = max(1e-6, time.monotonic() - self._session_start)
+        updates = c.model_updates + c.actor_critic_updates - self._updates_at_start()
+        postfix = {"upd/s": f"{updates / elapsed:.1f}",
+                   "eval": "-" if self.last_eval is None else f"{self.last_eval['success_rate']:.2f}"}
+        self._bar.set_description(description or ("collecting" if self._collecting() else "learning"))
+        self._bar.set_postfix(postfix, refresh=False)
+        self._bar.refresh()
+
+    def _updates_at_start(self) -> int:
+        if not hasattr(self, "_updates_start"):
+            self._updates_start = self.counters.model_updates + self.counters.actor_critic_updates
+        return self._updates_start
+
+    def _print(self, message: str) -> None:
+        self._bar.write(message) if self.progress else print(message, flush=True)
+
+
+def _batch_sizes(slac_config) -> dict:
+    """Model and actor-critic batch sizes from SlacConfig (SLAC uses a small sequence batch for the model)."""
+    def first(*names):
+        for name in names:
+            if hasattr(slac_config, name):
+                return int(getattr(slac_config, name))
+        raise AttributeError(f"SlacConfig has none of {names}")
+
+    return {"model": first("model_batch_size", "batch_size_latent", "batch_size"),
+            "actor_critic": first("ac_batch_size", "batch_size_sac", "batch_size")}
+
+
+def _floats(values: dict) -> dict:
+    return {k: float(v) for k, v in (values or {}).items() if np.ndim(v) == 0}
+
+
+def count_parameters(module) -> int:
+    return int(sum(p.numel() for p in module.parameters()))
+
+
+def _env_rng_state(env):
+    try:
+        return env.unwrapped.np_random.bit_generator.state
+    except AttributeError:
+        return None
+
+
+def _set_env_rng_state(env, state) -> None:
+    if state is not None:
+        env.unwrapped.np_random.bit_generator.state = state
