@@ -1,0 +1,340 @@
+"""SLAC (Lee et al. 2019) around any visuo-tactile encoder: the losses, the update steps and acting, top to bottom.
+
+One update (``SLAC.update``):
+1. model step: encode the S+1 frames of ``model_batch_size`` windows, filter the latents with the posterior,
+   loss = KL(posterior z1 || prior z1) + image NLL + reward NLL + alignment BCE + contact BCE, one Adam step on
+   encoder + latent model;
+2. actor-critic step on ``ac_batch_size`` windows: features (no gradient by default), posterior latents z_{S-1},
+   z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
+
+Speed (each switch in ``SlacConfig``, each checked against the plain fp32 path in tests/test_vt_slac_speed.py):
+``bf16_autocast`` runs the encoder and decoder in bfloat16 (losses, latent filter, actor and critics stay fp32);
+``channels_last`` uses NHWC convs; ``ac_windows_per_sequence`` cuts the actor-critic batch from fewer, longer
+sequences so every distinct frame is encoded once; ``share_model_frames`` makes the model batch the first window
+of each of those sequences and reuses its features (computed once, before the model step); ``compile``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from vt_slac import constants as C
+from vt_slac.actor_critic import Actor, TwinCritic
+from vt_slac.config import SlacConfig
+from vt_slac.encoders import contact_labels, make_encoder
+from vt_slac.latent_model import LatentModel, gaussian_kl, gaussian_nll
+from vt_slac.replay import SequenceReplay
+
+
+# --- input checks --------------------------------------------------------------------------------------------
+def validate_batch(batch: dict, image_size: int, action_dim: int, wrench_history_len: int,
+                   min_frames: int) -> None:
+    """Shapes, dtypes and finiteness of a batch; errors name the tensor and the expected shape."""
+    missing = [k for k in C.BATCH_KEYS if k not in batch]
+    if missing:
+        raise KeyError(f"batch is missing {missing}; a SLAC batch has keys {list(C.BATCH_KEYS)}")
+    for key in C.BATCH_KEYS:
+        if not isinstance(batch[key], torch.Tensor):
+            raise TypeError(f"batch[{key!r}] is a {type(batch[key]).__name__}, expected a torch.Tensor")
+    images = batch[C.IMAGES]
+    if images.ndim != 5 or images.shape[2:] != (3, image_size, image_size):
+        raise ValueError(f"batch['images'] has shape {tuple(images.shape)}, expected (B, T, 3, {image_size}, "
+                         f"{image_size})")
+    if images.dtype != torch.uint8:
+        raise TypeError(f"batch['images'] has dtype {images.dtype}, expected torch.uint8 (raw pixels 0..255)")
+    b, t = images.shape[:2]
+    if t < min_frames:
+        raise ValueError(f"batch['images'] has {t} frames, expected at least seq_len + 1 = {min_frames}")
+    expected = {
+        C.WRENCH: (b, t, 6), C.WRENCH_HISTORY: (b, t, wrench_history_len, 6), C.ACTIONS: (b, t - 1, action_dim),
+        C.REWARDS: (b, t - 1, 1), C.DONES: (b, t - 1, 1),
+    }
+    for key, shape in expected.items():
+        value = batch[key]
+        if tuple(value.shape) != shape:
+            raise ValueError(f"batch[{key!r}] has shape {tuple(value.shape)}, expected {shape}")
+        if key != C.DONES and value.dtype != torch.float32:
+            raise TypeError(f"batch[{key!r}] has dtype {value.dtype}, expected torch.float32")
+        if key != C.DONES and not torch.isfinite(value).all():
+            raise ValueError(f"batch[{key!r}] {shape} contains NaN or inf")
+
+
+def check_finite(losses: dict[str, torch.Tensor], step: int) -> None:
+    """Stop before an optimizer step would write NaN/inf into the weights."""
+    values = torch.stack([v.detach().float() for v in losses.values()])
+    if not torch.isfinite(values).all():
+        bad = [name for name, v in zip(losses, values.tolist()) if not math.isfinite(v)]
+        raise FloatingPointError(f"SLAC update {step}: loss {', '.join(bad)} is not finite "
+                                 f"({ {k: float(v) for k, v in zip(losses, values.tolist())} }); no weight was "
+                                 f"changed by this step")
+
+
+# --- acting ------------------------------------------------------------------------------------------------
+class ObservationHistory:
+    """The actor's input while acting: the last S frames and the last S-1 actions.
+
+    At an episode start the history is zero-padded: S-1 all-zero frames and actions, then the reset frame, as
+    the actor meets windows from the first steps of episodes the same way in training.
+    """
+
+    def __init__(self, seq_len: int, action_dim: int):
+        self.seq_len, self.action_dim = seq_len, action_dim
+        self.images: np.ndarray | None = None  # (S, 3, H, W) uint8
+
+    def reset(self, obs: dict) -> None:
+        pixels = np.asarray(obs[C.OBS_PIXELS])
+        history = np.asarray(obs[C.OBS_WRENCH_HISTORY], dtype=np.float32)
+        if pixels.ndim != 3 or pixels.shape[2] != 3 or pixels.dtype != np.uint8:
+            raise ValueError(f"obs['pixels'] has shape {pixels.shape} dtype {pixels.dtype}, expected (H, W, 3) uint8")
+        s = self.seq_len
+        self.images = np.zeros((s, 3, *pixels.shape[:2]), dtype=np.uint8)
+        self.wrench = np.zeros((s, 6), dtype=np.float32)
+        self.wrench_history = np.zeros((s, *history.shape), dtype=np.float32)
+        self.actions = np.zeros((s - 1, self.action_dim), dtype=np.float32)
+        self._put(obs)
+
+    def _put(self, obs: dict) -> None:
+        self.images[-1] = np.asarray(obs[C.OBS_PIXELS]).transpose(2, 0, 1)
+        self.wrench[-1] = obs[C.OBS_WRENCH]
+        self.wrench_history[-1] = obs[C.OBS_WRENCH_HISTORY]
+
+    def append(self, action, obs: dict) -> None:
+        if self.images is None:
+            raise RuntimeError("ObservationHistory.append before reset(obs)")
+        for array in (self.images, self.wrench, self.wrench_history, self.actions):
+            array[:-1] = array[1:].copy()
+        self.actions[-1] = action
+        self._put(obs)
+
+    def tensors(self, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+        """(1, S, ...) frames and (1, S-1, A) actions."""
+        if self.images is None:
+            raise RuntimeError("ObservationHistory used before reset(obs)")
+        arrays = {C.IMAGES: self.images, C.WRENCH: self.wrench, C.WRENCH_HISTORY: self.wrench_history,
+                  C.ACTIONS: self.actions}
+        return {k: torch.from_numpy(v).unsqueeze(0).to(device) for k, v in arrays.items()}
+
+
+# --- the algorithm -------------------------------------------------------------------------------------------
+def windows(x: torch.Tensor, length: int) -> torch.Tensor:
+    """(B, T, ...) -> (B * (T - length + 1), length, ...): every window of ``length`` consecutive steps."""
+    w = x.unfold(1, length, 1)  # (B, W, ..., length)
+    return w.movedim(-1, 2).flatten(0, 1)
+
+
+class SLAC(nn.Module):
+    def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int):
+        super().__init__()
+        if isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 1:
+            raise ValueError(f"action_dim={action_dim!r}: expected a positive int")
+        self.config, self.action_dim, self.wrench_history_len = config, action_dim, wrench_history_len
+        cfg = config
+        self.encoder = make_encoder(cfg.encoder, cfg, wrench_history_len)
+        self.latent = LatentModel(cfg, action_dim)
+        self.actor = Actor(cfg.seq_len, cfg.feature_dim, action_dim, cfg.ac_hidden_dim)
+        self.critic = TwinCritic(cfg.z1_dim + cfg.z2_dim, action_dim, cfg.ac_hidden_dim)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.initial_alpha)))
+        self.target_entropy = -float(action_dim) if cfg.target_entropy is None else cfg.target_entropy
+        self.register_buffer("num_updates", torch.zeros((), dtype=torch.int64))
+
+        critic_params = list(self.critic.parameters())
+        if cfg.critic_grad_to_encoder:
+            critic_params += list(self.encoder.parameters())
+        self.optimizers = {
+            "model": torch.optim.Adam([*self.encoder.parameters(), *self.latent.parameters()], lr=cfg.lr_model),
+            "critic": torch.optim.Adam(critic_params, lr=cfg.lr_critic),
+            "actor": torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor),
+            "alpha": torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha),
+        }
+        # the heavy conv/transformer parts, optionally compiled; kept outside the module tree so state_dict
+        # keys do not depend on the switch
+        self._encode_negatives = self.encoder.forward_with_negatives
+        self._encode = self.encoder
+        self._decode = self.latent.decoder
+        if cfg.compile:
+            self._encode_negatives = torch.compile(self._encode_negatives, dynamic=False)
+            self._encode = torch.compile(self.encoder, dynamic=False)
+            self._decode = torch.compile(self.latent.decoder, dynamic=False)
+
+    @property
+    def device(self) -> torch.device:
+        return self.log_alpha.device
+
+    @property
+    def alpha(self) -> torch.Tensor:
+        return self.log_alpha.exp()
+
+    def _autocast(self):
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.config.bf16_autocast)
+
+    def _prepare(self, batch: dict) -> dict:
+        validate_batch(batch, self.config.image_size, self.action_dim, self.wrench_history_len,
+                       self.config.seq_len + 1)
+        out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
+        out[C.DONES] = out[C.DONES].float()
+        return out
+
+    def encode(self, images: torch.Tensor, wrench: torch.Tensor, wrench_history: torch.Tensor) -> torch.Tensor:
+        """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D), with the speed switches."""
+        with self._autocast():
+            feature = self._encode(images.float().div_(255.0), wrench, wrench_history)[0]
+        return feature.float()
+
+    # --- 1. model step ----------------------------------------------------------------------------------------
+    def update_model(self, batch: dict) -> dict[str, float]:
+        """One step of encoder + latent model on windows of S+1 frames (extra frames are ignored)."""
+        return self._update_model(self._prepare(batch), extra_features=False)[0]
+
+    def _update_model(self, batch: dict, extra_features: bool):
+        cfg, s = self.config, self.config.seq_len
+        images_u8 = batch[C.IMAGES]
+        images = images_u8[:, : s + 1].float().div_(255.0)
+        wrench, history = batch[C.WRENCH][:, : s + 1], batch[C.WRENCH_HISTORY][:, : s + 1]
+        actions, rewards = batch[C.ACTIONS][:, :s], batch[C.REWARDS][:, :s]
+        b = images.shape[0]
+
+        # alignment negatives: sequence i's images with the tactile stream of sequence (i + shift) mod B
+        num_neg = b if cfg.alignment_negatives is None else min(cfg.alignment_negatives, b)
+        shift = int(torch.randint(1, b, ()))
+        negative_source = (torch.arange(num_neg, device=self.device) + shift) % b
+
+        with self._autocast():
+            feature, align, contact, align_neg = self._encode_negatives(images, wrench, history, negative_source)
+        feature = feature.float()
+        extra = None
+        if extra_features and images_u8.shape[1] > s + 1:  # the rest of the frames, for the actor-critic step
+            with torch.no_grad():
+                extra = self.encode(images_u8[:, s + 1:], batch[C.WRENCH][:, s + 1:], batch[C.WRENCH_HISTORY][:, s + 1:])
+
+        z1_mean, z1_std, z1, z2 = self.latent.posterior(feature, actions)
+        prior_mean, prior_std = self.latent.z1_prior_of(z2, actions)
+        z = torch.cat([z1, z2], dim=-1)
+        with self._autocast():
+            image_mean = self._decode(z)
+        reward_mean, reward_std = self.latent.reward(z[:, :-1], actions, z[:, 1:])
+
+        # sums over latent dims / pixels and time, means over the batch (as in SLAC)
+        losses = {
+            "kl": gaussian_kl(z1_mean, z1_std, prior_mean, prior_std).sum(-1).mean(0).sum(),
+            "image_nll": gaussian_nll(images, image_mean.float(), cfg.decoder_std).sum((2, 3, 4)).mean(0).sum(),
+            "reward_nll": gaussian_nll(rewards, reward_mean, reward_std).sum(-1).mean(0).sum(),
+            "alignment": 0.5 * (F.binary_cross_entropy_with_logits(align.float(), torch.ones_like(align, dtype=torch.float32))
+                                + F.binary_cross_entropy_with_logits(align_neg.float(),
+                                                                     torch.zeros_like(align_neg, dtype=torch.float32))),
+            "contact": F.binary_cross_entropy_with_logits(contact.float(), contact_labels(wrench, cfg.contact_threshold)),
+        }
+        total = (cfg.kl_weight * losses["kl"] + losses["image_nll"] + losses["reward_nll"]
+                 + cfg.alignment_loss_weight * losses["alignment"] + cfg.contact_loss_weight * losses["contact"])
+        losses["model_loss"] = total
+        check_finite(losses, int(self.num_updates))
+        optimizer = self.optimizers["model"]
+        optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        optimizer.step()
+
+        metrics = {f"model/{k}": float(v.detach()) for k, v in losses.items()}
+        with torch.no_grad():
+            metrics["model/alignment_accuracy"] = float(0.5 * ((align > 0).float().mean() + (align_neg < 0).float().mean()))
+            labels = contact_labels(wrench, cfg.contact_threshold)
+            metrics["model/contact_accuracy"] = float(((contact > 0).float() == labels).float().mean())
+        features = None
+        if extra_features:
+            features = feature.detach() if extra is None else torch.cat([feature.detach(), extra], dim=1)
+        return metrics, features
+
+    # --- 2. actor-critic step ------------------------------------------------------------------------------
+    def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, float]:
+        """SAC on the latent. ``batch`` holds sequences of T >= S+1 frames; each is cut into its T-S windows of
+        S+1 frames (T = S+1: one window per sequence). ``features`` (B, T, D): precomputed encoder features of
+        the batch's frames (then the encoder is not run)."""
+        batch = self._prepare(batch)
+        cfg, s = self.config, self.config.seq_len
+        if features is None:
+            with torch.set_grad_enabled(cfg.critic_grad_to_encoder):
+                features = self.encode(batch[C.IMAGES], batch[C.WRENCH], batch[C.WRENCH_HISTORY])
+        elif features.shape != (*batch[C.IMAGES].shape[:2], cfg.feature_dim):
+            raise ValueError(f"features has shape {tuple(features.shape)}, expected "
+                             f"{(*batch[C.IMAGES].shape[:2], cfg.feature_dim)}")
+        feats = windows(features, s + 1)  # (N, S+1, D)
+        acts = windows(batch[C.ACTIONS], s)  # (N, S, A)
+        reward = windows(batch[C.REWARDS], s)[:, -1]  # (N, 1): the last transition of each window
+        done = windows(batch[C.DONES], s)[:, -1]
+
+        with torch.set_grad_enabled(cfg.critic_grad_to_encoder):
+            _, _, z1, z2 = self.latent.posterior(feats, acts)
+        z = torch.cat([z1, z2], dim=-1)
+        z_now, z_next, action = z[:, -2], z[:, -1].detach(), acts[:, -1]
+        feats = feats.detach()  # the actor never trains the encoder
+        alpha = self.alpha.detach()
+
+        # critic: soft TD target from the target critics at the next latent
+        with torch.no_grad():
+            next_action, next_log_pi = self.actor.sample(feats[:, 1:], acts[:, 1:])
+            next_q = torch.min(*self.critic_target(z_next, next_action)) - alpha * next_log_pi
+            target_q = reward + (1.0 - done) * cfg.gamma * next_q
+        q1, q2 = self.critic(z_now if cfg.critic_grad_to_encoder else z_now.detach(), action)
+        critic_loss = (q1 - target_q).pow(2).mean() + (q2 - target_q).pow(2).mean()
+        step = int(self.num_updates)
+        check_finite({"critic_loss": critic_loss}, step)
+        self._step("critic", critic_loss)
+
+        # actor and temperature, against the just-updated critics
+        pi_action, log_pi = self.actor.sample(feats[:, :-1], acts[:, :-1])
+        q_pi = torch.min(*self.critic(z_now.detach(), pi_action))
+        actor_loss = (alpha * log_pi - q_pi).mean()
+        alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
+        check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
+        self._step("actor", actor_loss)
+        self._step("alpha", alpha_loss)
+
+        with torch.no_grad():
+            target, online = list(self.critic_target.parameters()), list(self.critic.parameters())
+            torch._foreach_lerp_(target, online, cfg.tau)  # Polyak: target += tau * (online - target)
+        self.num_updates += 1
+        return {
+            "ac/critic_loss": float(critic_loss), "ac/actor_loss": float(actor_loss),
+            "ac/alpha_loss": float(alpha_loss), "ac/alpha": float(self.alpha), "ac/q": float(q1.mean()),
+            "ac/entropy": float(-log_pi.mean()), "ac/reward": float(reward.mean()),
+        }
+
+    def _step(self, name: str, loss: torch.Tensor) -> None:
+        optimizer = self.optimizers[name]
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    # --- the full update, as the trainer calls it ------------------------------------------------------------
+    def update(self, replay: SequenceReplay, generator: torch.Generator | None = None) -> dict[str, float]:
+        """One model step and one actor-critic step on batches sampled from ``replay`` per the config."""
+        cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
+        if cfg.shares_model_frames:
+            batch = self._prepare(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
+            metrics, features = self._update_model(batch, extra_features=True)
+            metrics.update(self.update_actor_critic(batch, None if cfg.critic_grad_to_encoder else features))
+            return metrics
+        metrics = self.update_model(replay.sample(cfg.model_batch_size, generator))
+        ac_batch = replay.sample(cfg.ac_batch_size // w, generator, seq_len=s + w - 1)
+        metrics.update(self.update_actor_critic(ac_batch))
+        return metrics
+
+    # --- acting ------------------------------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, history: ObservationHistory, deterministic: bool = False) -> np.ndarray:
+        """An action in [-1, 1]^A from the last S frames and S-1 actions."""
+        x = history.tensors(self.device)
+        if x[C.IMAGES].shape[1] != self.config.seq_len or x[C.ACTIONS].shape[-1] != self.action_dim:
+            raise ValueError(f"history holds {x[C.IMAGES].shape[1]} frames / action dim {x[C.ACTIONS].shape[-1]}, "
+                             f"expected seq_len={self.config.seq_len} / {self.action_dim}")
+        features = self.encode(x[C.IMAGES], x[C.WRENCH], x[C.WRENCH_HISTORY])
+        if deterministic:
+            action = self.actor.act(features, x[C.ACTIONS])
+        else:
+            action = self.actor.sample(features, x[C.ACTIONS])[0]
+        return action[0].cpu().numpy()

@@ -1,0 +1,162 @@
+"""Every SLAC hyperparameter in one dataclass, with the defaults of the paper / the VTT authors' SLAC code."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+ENCODER_NAMES = ("fusion", "vtt", "poe", "concat")
+
+
+@dataclass
+class SlacConfig:
+    # --- which encoder and the observation sizes -------------------------------------------------------------
+    encoder: str = "fusion"
+    image_size: int = 84  # H = W of the camera image
+    seq_len: int = 8  # S: the actor sees S frames and S - 1 actions; the model trains on S + 1 frames
+    feature_dim: int = 288  # D: encoder output per frame, the latent model's observation
+
+    # --- latent model (Lee et al. 2019) ---------------------------------------------------------------------
+    z1_dim: int = 32
+    z2_dim: int = 256
+    latent_hidden_dim: int = 256
+    decoder_std: float = math.sqrt(0.1)  # fixed std of the Gaussian image decoder
+    # channels of the transposed-conv image decoder, from the first (smallest) map to the last before RGB;
+    # len(decoder_channels) upsamplings by 2 reach image_size
+    decoder_channels: tuple[int, ...] = (256, 128, 64, 32)
+    kl_weight: float = 1.0
+
+    # --- visuo-tactile auxiliary losses ------------------------------------------------------------------
+    alignment_loss_weight: float = 1.0
+    contact_loss_weight: float = 1.0
+    contact_threshold: float = 15.0  # N: the contact label is |F| > threshold
+    force_normalization: float = 50.0  # N: encoders see wrench / force_normalization (as the original)
+    # sequences of the model batch whose tactile stream is swapped with another sequence's for the alignment
+    # negatives; None = all of them. Separable encoders (fusion, concat, poe) reuse the image features, so
+    # negatives cost them little; VTT must run the transformer again on every negative frame.
+    alignment_negatives: int | None = None
+
+    # --- encoder architectures (see encoders/*.py) --------------------------------------------------------
+    conv_channels: tuple[int, ...] = (16, 32, 64, 128)  # 6x6 stride-2 convs of fusion / concat / poe
+    image_feature_dim: int = 256
+    lstm_hidden_dim: int = 32  # fusion's LSTM over the K physics-rate wrench samples
+    tactile_feature_dim: int = 32  # concat / poe tactile branch
+    vtt_patch_size: int = 14
+    vtt_width: int = 384
+    vtt_depth: int = 6
+    vtt_heads: int = 8
+    vtt_mlp_ratio: float = 4.0
+
+    # --- actor-critic (SAC on the latent) ----------------------------------------------------------------
+    ac_hidden_dim: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    target_entropy: float | None = None  # None: -|A|
+    initial_alpha: float = 1.0
+    # False (the original SLAC): the encoder is trained by the model loss only, the critic sees detached
+    # latents. True (as the VTT paper describes): the critic's TD loss is backpropagated through the latent
+    # posterior into the encoder as well.
+    critic_grad_to_encoder: bool = False
+
+    # --- optimisation ------------------------------------------------------------------------------------
+    model_batch_size: int = 32
+    ac_batch_size: int = 256
+    lr_model: float = 1e-4
+    lr_actor: float = 3e-4
+    lr_critic: float = 3e-4
+    lr_alpha: float = 3e-4
+
+    # --- speed switches (each has a test that it matches the plain fp32 path) -------------------------------
+    bf16_autocast: bool = True  # encoder + decoder matmuls/convs in bfloat16 (CPU AVX-512 bf16 / AMX)
+    channels_last: bool = True  # NHWC memory format for the conv stacks
+    # the actor-critic batch is ac_batch_size // ac_windows_per_sequence sampled sequences of
+    # S + ac_windows_per_sequence frames, each cut into ac_windows_per_sequence overlapping windows of S + 1
+    # frames; every distinct frame is encoded once. 1 = ac_batch_size independent windows (the original).
+    ac_windows_per_sequence: int = 8
+    # reuse the model batch's frames (and their features, computed once before the model step) as the first
+    # window of each actor-critic sequence. Needs ac_windows_per_sequence > 1 and
+    # ac_batch_size == model_batch_size * ac_windows_per_sequence.
+    share_model_frames: bool = True
+    compile: bool = False  # torch.compile the encoder and decoder
+
+    def __post_init__(self) -> None:
+        def fail(name: str, expected: str) -> None:
+            raise ValueError(f"SlacConfig.{name}={getattr(self, name)!r} is invalid: expected {expected}")
+
+        if self.encoder not in ENCODER_NAMES:
+            fail("encoder", f"one of {', '.join(ENCODER_NAMES)}")
+        for name in (
+            "image_size", "seq_len", "feature_dim", "z1_dim", "z2_dim", "latent_hidden_dim", "image_feature_dim",
+            "lstm_hidden_dim", "tactile_feature_dim", "vtt_patch_size", "vtt_width", "vtt_depth", "vtt_heads",
+            "ac_hidden_dim", "model_batch_size", "ac_batch_size", "ac_windows_per_sequence",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                fail(name, "a positive int")
+        if self.seq_len < 2:
+            fail("seq_len", "an int >= 2 (the actor needs the previous action)")
+        if self.model_batch_size < 2:
+            fail("model_batch_size", "an int >= 2 (alignment negatives come from another sequence)")
+        for name in ("decoder_std", "lr_model", "lr_actor", "lr_critic", "lr_alpha", "initial_alpha",
+                     "force_normalization", "vtt_mlp_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                fail(name, "a finite number > 0")
+        for name in ("kl_weight", "alignment_loss_weight", "contact_loss_weight", "contact_threshold"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                fail(name, "a finite number >= 0")
+        if not 0.0 <= self.gamma <= 1.0:
+            fail("gamma", "a number in [0, 1]")
+        if not 0.0 < self.tau <= 1.0:
+            fail("tau", "a number in (0, 1]")
+        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
+            fail("target_entropy", "None (= -|A|) or a finite number")
+        self.conv_channels = tuple(int(c) for c in self.conv_channels)
+        self.decoder_channels = tuple(int(c) for c in self.decoder_channels)
+        if not self.conv_channels or min(self.conv_channels) < 1:
+            fail("conv_channels", "a non-empty tuple of positive ints")
+        if not self.decoder_channels or min(self.decoder_channels) < 1:
+            fail("decoder_channels", "a non-empty tuple of positive ints")
+        min_size = 2 ** (len(self.conv_channels) + 1)
+        if self.image_size < min_size:
+            fail("image_size", f">= {min_size} for {len(self.conv_channels)} stride-2 convs")
+        if self.encoder == "vtt":
+            if self.image_size % self.vtt_patch_size:
+                fail("image_size", f"a multiple of vtt_patch_size={self.vtt_patch_size} for the vtt encoder "
+                                   f"(e.g. 84 or 56 with 14, 64 with vtt_patch_size=16)")
+            if self.vtt_width % self.vtt_heads:
+                fail("vtt_width", f"a multiple of vtt_heads={self.vtt_heads}")
+        if self.alignment_negatives is not None and not 1 <= self.alignment_negatives <= self.model_batch_size:
+            fail("alignment_negatives", f"None (all) or an int in [1, model_batch_size={self.model_batch_size}]")
+        if self.ac_batch_size % self.ac_windows_per_sequence:
+            fail("ac_batch_size", f"a multiple of ac_windows_per_sequence={self.ac_windows_per_sequence}")
+        if self.share_model_frames and self.ac_windows_per_sequence > 1:
+            if self.ac_batch_size != self.model_batch_size * self.ac_windows_per_sequence:
+                fail("share_model_frames", (
+                    f"False, or ac_batch_size ({self.ac_batch_size}) == model_batch_size ({self.model_batch_size})"
+                    f" * ac_windows_per_sequence ({self.ac_windows_per_sequence})"))
+
+    @property
+    def shares_model_frames(self) -> bool:
+        """True when one sampled batch feeds both the model and the actor-critic update."""
+        return self.share_model_frames and self.ac_windows_per_sequence > 1
+
+    def plain(self) -> "SlacConfig":
+        """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
+        return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "channels_last": False, "compile": False,
+                             "ac_windows_per_sequence": 1, "share_model_frames": False})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "SlacConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown SlacConfig fields {unknown}; valid fields: {sorted(known)}")
+        return cls(**values)
+
+
+__all__ = ["ENCODER_NAMES", "SlacConfig"]

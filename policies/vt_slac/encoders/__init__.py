@@ -1,0 +1,26 @@
+"""Visuo-tactile encoders behind one interface (see ``base.VisuoTactileEncoder``) and their registry."""
+
+from __future__ import annotations
+
+from vt_slac.config import ENCODER_NAMES, SlacConfig
+from vt_slac.encoders.base import VisuoTactileEncoder, contact_labels
+from vt_slac.encoders.concat import ConcatEncoder
+from vt_slac.encoders.fusion import FusionEncoder
+from vt_slac.encoders.poe import PoEEncoder, product_of_experts
+from vt_slac.encoders.vtt import VTTEncoder
+
+_CLASSES = {"fusion": FusionEncoder, "vtt": VTTEncoder, "poe": PoEEncoder, "concat": ConcatEncoder}
+ENCODERS: tuple[str, ...] = ENCODER_NAMES
+assert set(_CLASSES) == set(ENCODERS)
+
+
+def make_encoder(name: str, config: SlacConfig, wrench_history_len: int) -> VisuoTactileEncoder:
+    """The encoder ``name`` (one of ``ENCODERS``) built from ``config``; ``config.encoder`` is not consulted."""
+    if name not in _CLASSES:
+        raise ValueError(f"unknown encoder {name!r}; valid encoders: {', '.join(ENCODERS)}")
+    if isinstance(wrench_history_len, bool) or not isinstance(wrench_history_len, int) or wrench_history_len < 1:
+        raise ValueError(f"wrench_history_len={wrench_history_len!r}: expected a positive int (K)")
+    return _CLASSES[name](config, wrench_history_len)
+
+
+__all__ = ["ENCODERS", "VisuoTactileEncoder", "contact_labels", "make_encoder", "product_of_experts"]

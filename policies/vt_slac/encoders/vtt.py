@@ -1,0 +1,109 @@
+"""VTT baseline: Chen et al.'s Visuo-Tactile Transformer.
+
+- image: a conv patch embedding cuts it into 14x14 patches (36 tokens at 84x84), width 384;
+- tactile: the 6-D wrench projected to 2 tokens;
+- a learnable alignment token and a learnable contact token; learned position embeddings;
+- 6 pre-norm transformer blocks (width 384, 8 heads, MLP ratio 4) with
+  ``torch.nn.functional.scaled_dot_product_attention``, a final LayerNorm;
+- every image/tactile token compressed 384 -> 96 -> 32, the flattened tokens through an MLP -> 640 -> 288 (the
+  feature); the alignment and contact heads read their own tokens.
+
+Image and tactile tokens attend to each other in every block, so the encoder is not separable: the alignment
+negatives run the transformer again on the mismatched pairs.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from vt_slac.config import SlacConfig
+from vt_slac.encoders.base import LEAKY_SLOPE, VisuoTactileEncoder, scale_wrench
+
+TACTILE_TOKENS = 2
+TOKEN_COMPRESSION = (96, 32)
+FEATURE_HIDDEN = 640
+
+
+class SelfAttention(nn.Module):
+    def __init__(self, width: int, heads: int):
+        super().__init__()
+        self.heads = heads
+        self.qkv = nn.Linear(width, 3 * width)
+        self.proj = nn.Linear(width, width)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n, tokens, width = x.shape
+        q, k, v = self.qkv(x).view(n, tokens, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
+        out = F.scaled_dot_product_attention(q, k, v)  # (n, heads, tokens, head_dim)
+        return self.proj(out.transpose(1, 2).reshape(n, tokens, width))
+
+
+class Block(nn.Module):
+    """Pre-norm transformer block."""
+
+    def __init__(self, width: int, heads: int, mlp_ratio: float):
+        super().__init__()
+        hidden = int(width * mlp_ratio)
+        self.norm1 = nn.LayerNorm(width)
+        self.attn = SelfAttention(width, heads)
+        self.norm2 = nn.LayerNorm(width)
+        self.mlp = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width))
+
+    def forward(self, x):
+        x = x + self.attn(self.norm1(x))
+        return x + self.mlp(self.norm2(x))
+
+
+class VTTEncoder(VisuoTactileEncoder):
+    def __init__(self, config: SlacConfig, wrench_history_len: int):
+        super().__init__(config, wrench_history_len)
+        width, patch = config.vtt_width, config.vtt_patch_size
+        self.num_patches = (config.image_size // patch) ** 2
+        self.num_tokens = self.num_patches + TACTILE_TOKENS  # the tokens that make the feature
+        self.patch_embed = nn.Conv2d(3, width, kernel_size=patch, stride=patch)
+        self.tactile_embed = nn.Linear(6, TACTILE_TOKENS * width)
+        self.align_token = nn.Parameter(torch.zeros(1, 1, width))
+        self.contact_token = nn.Parameter(torch.zeros(1, 1, width))
+        self.pos_embed = nn.Parameter(torch.zeros(1, self.num_tokens + 2, width))
+        nn.init.trunc_normal_(self.pos_embed, std=0.02)
+        nn.init.trunc_normal_(self.align_token, std=0.02)
+        nn.init.trunc_normal_(self.contact_token, std=0.02)
+        self.blocks = nn.Sequential(*[Block(width, config.vtt_heads, config.vtt_mlp_ratio)
+                                      for _ in range(config.vtt_depth)])
+        self.norm = nn.LayerNorm(width)
+        mid, small = TOKEN_COMPRESSION
+        self.compress = nn.Sequential(nn.Linear(width, mid), nn.LeakyReLU(LEAKY_SLOPE), nn.Linear(mid, small))
+        self.feature_mlp = nn.Sequential(nn.Linear(self.num_tokens * small, FEATURE_HIDDEN), nn.LeakyReLU(LEAKY_SLOPE),
+                                         nn.Linear(FEATURE_HIDDEN, config.feature_dim))
+        self.align_head = nn.Linear(width, 1)
+        self.contact_head = nn.Linear(width, 1)
+
+    def _forward_flat(self, images, wrench, wrench_history):
+        n = images.shape[0]
+        if self.config.channels_last:
+            images = images.contiguous(memory_format=torch.channels_last)
+        patches = self.patch_embed(images).flatten(2).transpose(1, 2)  # (n, P, width)
+        tactile = self.tactile_embed(scale_wrench(wrench, self.config.force_normalization))
+        tactile = tactile.view(n, TACTILE_TOKENS, -1).to(patches.dtype)
+        special = torch.cat([self.align_token, self.contact_token], dim=1).expand(n, -1, -1).to(patches.dtype)
+        tokens = torch.cat([patches, tactile, special], dim=1) + self.pos_embed.to(patches.dtype)
+        tokens = self.norm(self.blocks(tokens))
+        feature = self.feature_mlp(self.compress(tokens[:, : self.num_tokens]).flatten(1))
+        return feature, self.align_head(tokens[:, -2]), self.contact_head(tokens[:, -1])
+
+    def forward_with_negatives(self, images, wrench, wrench_history, negative_source):
+        batch, steps = images.shape[:2]
+        num_neg = negative_source.shape[0]
+        pos_images = images.flatten(0, 1)
+        neg_images = images[:num_neg].flatten(0, 1)
+        neg_wrench, neg_history = wrench[negative_source].flatten(0, 1), wrench_history[negative_source].flatten(0, 1)
+        # one pass over positives and negatives together: bigger matmuls, one call per layer
+        feature, align, contact = self._forward_flat(
+            torch.cat([pos_images, neg_images]), torch.cat([wrench.flatten(0, 1), neg_wrench]),
+            torch.cat([wrench_history.flatten(0, 1), neg_history]))
+        num_pos = batch * steps
+        unflat = lambda t, n: t.unflatten(0, (n, steps))  # noqa: E731
+        return (unflat(feature[:num_pos], batch), unflat(align[:num_pos], batch), unflat(contact[:num_pos], batch),
+                unflat(align[num_pos:], num_neg))
