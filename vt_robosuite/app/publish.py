@@ -1,0 +1,43 @@
+"""`vt-slac push`: upload a pretrained policy folder with its model card to the Hugging Face Hub.
+
+    vt-slac push --policy.path runs/DoorOpen-v0/fusion/seed0/checkpoints/step_000200000/pretrained_model \\
+                 --repo-id USER/vt-slac-dooropen-fusion [--private] [--revision BRANCH] [--dataset USER/NAME]
+
+Uploads config.json, model.safetensors, the processors and train_config.json when present, the learning curve,
+and a README.md model card rendered from hub_cards/model_card.md (see docs/hub.md for what the card reads).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vt_robosuite.app import hub
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy.path", dest="policy_path", required=True, metavar="DIR",
+                        help="pretrained policy folder (config.json + model.safetensors), e.g. "
+                             "<run>/checkpoints/<step>/pretrained_model")
+    parser.add_argument("--repo-id", dest="repo_id", required=True, metavar="USER/NAME",
+                        help="model repo to create or update on the Hub")
+    parser.add_argument("--private", action="store_true", help="create the repo as private (ignored if it exists)")
+    parser.add_argument("--revision", default=None, metavar="BRANCH",
+                        help="branch to commit to (created from main when missing); default main")
+    parser.add_argument("--dataset", default=None, metavar="USER/NAME",
+                        help="dataset the policy was trained on, for the card (default: what the run folder says)")
+    parser.add_argument("--license", default=hub.DEFAULT_LICENSE, help="license for the card (default %(default)s)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if not hub.is_hub_repo_id(args.repo_id):
+        print(f"vt-slac push: --repo-id must look like USER/NAME, got {args.repo_id!r}", file=sys.stderr)
+        return 1
+    try:
+        url = hub.push_policy(args.policy_path, args.repo_id, private=True if args.private else None,
+                              revision=args.revision, license=args.license, dataset=args.dataset)
+    except (hub.HubError, FileNotFoundError) as error:
+        print(f"vt-slac push: {error}", file=sys.stderr)
+        return 1
+    print(f"Pushed {args.policy_path} to {args.repo_id}: {url}")
+    return 0
