@@ -1,0 +1,476 @@
+"""Shared machinery of the visuo-tactile robosuite tasks.
+
+``VTManipulationEnv`` is a robosuite ``ManipulationEnv`` (one Panda on a table, robosuite's OSC_POSITION controller at
+20 Hz, 25 physics steps of 2 ms per control step) that adds what the four tasks share:
+
+* **Wrist F/T at physics rate.** ``step`` runs robosuite's physics loop itself and reads the Panda's wrist sensors
+  (``gripper0_right_force_ee`` / ``gripper0_right_torque_ee``, site ``gripper0_right_ft_frame``) after every
+  ``sim.step``, giving ``wrench_history`` (K = 25, 6) and ``wrench`` (its last row).
+  *Frame and sign:* the wrench is the one the environment exerts on the hand (fingers included), at the sensor site,
+  in **world axes** (x forward, y left, z up), with the static weight of the hand and fingers removed: at rest and
+  in free motion it reads ~0 (plus inertial terms during accelerations, < 3 N with this controller); pressing the
+  fingers down onto the table gives Fz > 0. A held object's weight shows up, as on a real gravity-compensated
+  sensor. Gaussian noise (``force_noise_std`` N, ``torque_noise_std`` N m, default 0.5 and 0.02, as the benchmark's
+  "noisy touch") is added to every sample, drawn from the seeded episode generator.
+* **Contact flag.** ``info["contact"]``: the force magnitude exceeded ``CONTACT_FORCE_THRESHOLD`` = 15 N at some
+  physics step of the control step.
+* **Occluders**, see ``occluders.py``; **fast camera**, see ``rendering.py``.
+* **Fast control path.** The first physics step of each control step runs robosuite's own ``robot.control`` (goal
+  update, gripper, buffers); the other 24 run ``_FastOSC``, the same OSC_POSITION law (same functions
+  ``opspace_matrices``/``orientation_error``/``nullspace_torques``, same gains and goal) without robosuite's
+  per-call bookkeeping. ``tests/test_envs_physics.py`` checks it gives the same torques as robosuite's controller.
+* **Fast, seeded resets.** ``hard_reset=False`` (the model is built once; per-episode randomization edits the live
+  model), every random draw comes from ``self.rng`` (reseeded by ``reset(seed=...)``), so the same seed and actions
+  give byte-identical observations.
+
+Subclasses implement robosuite's hooks: ``_load_task(arena)`` (objects and extra XML, returns MujocoObjects),
+``_setup_references``, ``_randomize_episode`` (placement, colours, masses), ``reward``, ``_check_success``,
+``_task_info`` and optionally ``_check_failure`` (early termination).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import OrderedDict
+
+import mujoco
+import numpy as np
+from robosuite.controllers import load_part_controller_config
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.control_utils import nullspace_torques, opspace_matrices, orientation_error
+
+from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
+from vt_robosuite.envs.rendering import OBS_GROUPS, VIDEO_GROUPS, FastCamera
+
+try:  # robosuite's jitted control utilities warn about non-contiguous inputs from its own controller
+    from numba.core.errors import NumbaPerformanceWarning
+
+    warnings.filterwarnings("ignore", category=NumbaPerformanceWarning)
+except ImportError:  # pragma: no cover - numba is optional for robosuite
+    pass
+
+CONTACT_FORCE_THRESHOLD = 15.0  # N
+CONTROL_FREQ = 20  # Hz
+TASK_CAMERA = "vt_taskview"
+ROBOT_PROXY_GROUP = 2  # robot collision geoms, drawn in observations
+ROBOT_VISUAL_GROUP = 3  # robot visual meshes, drawn only in render() frames
+
+# Colours for the robot's collision meshes when they stand in for the visual meshes in observations.
+_PANDA_WHITE = np.array([0.92, 0.92, 0.92, 1.0])
+_PANDA_DARK = np.array([0.25, 0.25, 0.27, 1.0])
+
+
+def osc_position_config() -> dict:
+    """robosuite's OSC_POSITION part controller (delta xyz in [-1, 1] -> +-5 cm goal steps) + Panda gripper."""
+    cfg = load_part_controller_config(default_controller="OSC_POSITION")
+    cfg["gripper"] = {"type": "GRIP"}
+    return {"type": "BASIC", "body_parts": {"right": cfg}}
+
+
+def lookat_quat(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """MuJoCo camera quaternion (w, x, y, z) looking from ``pos`` at ``target`` (camera -z forward, +y up)."""
+    pos, target, up = (np.asarray(v, dtype=float) for v in (pos, target, up))
+    fwd = target - pos
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, up)
+    right /= np.linalg.norm(right)
+    cam_up = np.cross(right, fwd)
+    mat = np.stack([right, cam_up, -fwd], axis=1)  # columns: camera x, y, z in world
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, mat.reshape(-1))
+    return quat
+
+
+class _FastOSC:
+    """robosuite's OSC_POSITION ``run_controller`` (fixed base, fixed impedance, no interpolator), minus overhead."""
+
+    def __init__(self, env: "VTManipulationEnv"):
+        robot = env.robots[0]
+        self.arm = robot.arms[0]
+        self.ctrl = robot.part_controllers[self.arm]
+        c = self.ctrl
+        assert c.interpolator_pos is None and c.interpolator_ori is None and c.impedance_mode == "fixed"
+        assert c.input_ref_frame == "base" and c.uncoupling
+        self.m, self.d = env.sim.model._model, env.sim.data._data
+        self.site = env.sim.model.site_name2id(c.ref_name)
+        qi = np.asarray(c.qvel_index)
+        self.qi = slice(int(qi[0]), int(qi[-1]) + 1) if np.all(np.diff(qi) == 1) else qi
+        nv = self.m.nv
+        self.jacp, self.jacr, self.M = np.zeros((3, nv)), np.zeros((3, nv)), np.zeros((nv, nv))
+        self.act = np.asarray(robot._ref_actuators_indexes_dict[self.arm])
+        self.lo = env.sim.model.actuator_ctrlrange[self.act, 0].copy()
+        self.hi = env.sim.model.actuator_ctrlrange[self.act, 1].copy()
+        # The robot base is welded to the world: the base-centre velocity robosuite subtracts is identically zero.
+        base_site = env.sim.model.site_name2id(f"{c.naming_prefix}{c.part_name}_center")
+        jp = np.zeros((3, nv))
+        mujoco.mj_jacSite(self.m, self.d, jp, None, base_site)
+        assert not jp.any(), "fast OSC assumes a fixed robot base"
+
+    def __call__(self) -> None:
+        c, m, d, qi = self.ctrl, self.m, self.d, self.qi
+        mujoco.mj_jacSite(m, d, self.jacp, self.jacr, self.site)
+        J_pos = np.ascontiguousarray(self.jacp[:, qi])
+        J_ori = np.ascontiguousarray(self.jacr[:, qi])
+        J_full = np.vstack([J_pos, J_ori])
+        ref_pos = d.site_xpos[self.site]
+        ref_ori = d.site_xmat[self.site].reshape(3, 3)
+        qvel = d.qvel
+        ref_pos_vel = self.jacp @ qvel
+        ref_ori_vel = self.jacr @ qvel
+        mujoco.mj_fullM(m, self.M, d.qM)
+        mass = np.ascontiguousarray(self.M[qi, qi] if isinstance(qi, slice) else self.M[qi, :][:, qi])
+        desired_pos = c.origin_pos + np.dot(c.origin_ori, c.goal_pos)
+        ori_error = orientation_error(np.dot(c.origin_ori, c.goal_ori), ref_ori)
+        desired_force = (desired_pos - ref_pos) * c.kp[0:3] + (-ref_pos_vel) * c.kd[0:3]
+        desired_torque = ori_error * c.kp[3:6] + (-ref_ori_vel) * c.kd[3:6]
+        _, lambda_pos, lambda_ori, nullspace = opspace_matrices(mass, J_full, J_pos, J_ori)
+        wrench = np.concatenate([lambda_pos @ desired_force, lambda_ori @ desired_torque])
+        torques = J_full.T @ wrench + d.qfrc_bias[qi]
+        torques += nullspace_torques(mass, nullspace, c.initial_joint, d.qpos[qi], qvel[qi])
+        d.ctrl[self.act] = np.clip(torques, self.lo, self.hi)
+
+
+class VTManipulationEnv(ManipulationEnv):
+    """Base of the visuo-tactile tasks (not a task itself). See the module docstring."""
+
+    #: whether the policy commands the gripper (action dim 4) or not (dim 3, the gripper gets ``fixed_gripper``)
+    uses_gripper = False
+    #: gripper command used when the policy does not command it (+1 closes, -1 opens)
+    fixed_gripper = 1.0
+    #: table size and top-centre
+    table_full_size = (0.8, 0.8, 0.05)
+    table_offset = (0.0, 0.0, 0.8)
+    #: task camera: position and the point it looks at (world frame); also where occluders are aimed
+    camera_pos = (0.55, 0.0, 1.35)
+    camera_target = (0.0, 0.0, 0.85)
+    camera_fovy = 45.0
+    #: render() camera (videos, docs images): ``None`` = the task camera
+    video_camera_pos = None
+    video_camera_target = None
+    #: starting end-effector position: a box (low, high) sampled per episode (world frame)
+    eef_start_low = (-0.12, -0.05, 0.95)
+    eef_start_high = (-0.08, 0.05, 1.0)
+
+    def __init__(
+        self,
+        occlusion: str = DEFAULT_OCCLUSION,
+        camera_size: int = 84,
+        curriculum: bool = False,
+        render_size: int = 256,
+        force_noise_std: float = 0.5,
+        torque_noise_std: float = 0.02,
+        seed: int | None = None,
+        lite_physics: bool = True,
+        **kwargs,
+    ):
+        self.occlusion = check_occlusion(occlusion)
+        if int(camera_size) < 8:
+            raise ValueError(f"camera_size must be >= 8, got {camera_size}")
+        self.camera_size = int(camera_size)
+        self.render_size = int(render_size)
+        self.curriculum = bool(curriculum)
+        self.force_noise_std = float(force_noise_std)
+        self.torque_noise_std = float(torque_noise_std)
+        self._camera = None
+        self._video_camera = None
+        self.wrench_history = None
+        self._contact = False
+        # robosuite seeds self.rng at construction; our episode generator is the same object (samplers hold it).
+        super().__init__(
+            robots="Panda",
+            controller_configs=osc_position_config(),
+            gripper_types="default",
+            initialization_noise=None,
+            use_camera_obs=False,
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            render_camera=None,
+            control_freq=CONTROL_FREQ,
+            lite_physics=lite_physics,
+            horizon=10**9,  # episode limits belong to gymnasium's TimeLimit
+            ignore_done=True,
+            hard_reset=False,
+            renderer="mujoco",
+            seed=seed,
+            **kwargs,
+        )
+
+    # ------------------------------------------------------------------ model
+    def _load_model(self):
+        super()._load_model()
+        robot = self.robots[0]
+        robot.robot_model.set_base_xpos(robot.robot_model.base_xpos_offset["table"](self.table_full_size[0]))
+        arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
+        arena.set_origin([0, 0, 0])
+        arena.set_camera(
+            camera_name=TASK_CAMERA,
+            pos=self.camera_pos,
+            quat=lookat_quat(self.camera_pos, self.camera_target),
+            camera_attribs={"fovy": str(self.camera_fovy)},
+        )
+        if self.video_camera_pos is not None:
+            arena.set_camera(
+                camera_name="vt_videoview",
+                pos=self.video_camera_pos,
+                quat=lookat_quat(self.video_camera_pos, self.video_camera_target),
+                camera_attribs={"fovy": "45"},
+            )
+        add_occluders(arena.worldbody)
+        objects = self._load_task(arena)
+        self.model = ManipulationTask(
+            mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots], mujoco_objects=objects
+        )
+
+    def _load_task(self, arena) -> list:
+        """Add the task's objects (returned, robosuite MujocoObjects) and any extra XML to ``arena``."""
+        return []
+
+    def _initialize_sim(self, xml_string=None):
+        super()._initialize_sim(xml_string)
+        self._prepare_render_groups()
+
+    def _prepare_render_groups(self):
+        """Move the robot's heavy visual meshes to group 3 and show its collision meshes (group 2) instead."""
+        m = self.sim.model._model
+        robot_bodies = set()
+        for b in range(m.nbody):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
+            if name.startswith(("robot0_", "gripper0_", "mount0_", "fixed_mount0_")):
+                robot_bodies.add(b)
+        for g in range(m.ngeom):
+            if int(m.geom_bodyid[g]) not in robot_bodies:
+                continue
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0:
+                m.geom_group[g] = ROBOT_VISUAL_GROUP
+            else:
+                m.geom_group[g] = ROBOT_PROXY_GROUP
+                dark = "finger" in name or "pad" in name or "mount0_" in name
+                m.geom_rgba[g] = _PANDA_DARK if dark else _PANDA_WHITE
+        # Joint-axis markers etc. are sites (not drawn). Robot links 7/hand are dark on a real Panda.
+        for g in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if m.geom_group[g] == ROBOT_PROXY_GROUP and ("link7" in name or "link0" in name):
+                m.geom_rgba[g] = _PANDA_DARK if "link7" in name else _PANDA_WHITE
+
+    def _setup_references(self):
+        super()._setup_references()
+        m = self.sim.model
+        self._force_adr = m.sensor_adr[m.sensor_name2id("gripper0_right_force_ee")]
+        self._torque_adr = m.sensor_adr[m.sensor_name2id("gripper0_right_torque_ee")]
+        self._ft_site = m.site_name2id("gripper0_right_ft_frame")
+        self._ft_body = int(m.site_bodyid[self._ft_site])
+        self._eef_site = self.robots[0].eef_site_id["right"]
+        grip_joints = self.robots[0].gripper_joints["right"]
+        self._finger_qpos = [m.get_joint_qpos_addr(j) for j in grip_joints]
+        self._arm_qpos = np.asarray(self.robots[0]._ref_joint_pos_indexes)
+        self._occluders = Occluders(m._model)
+        self._n_substeps = int(round(self.control_timestep / self.model_timestep))
+        self._gravity = np.array(m._model.opt.gravity)
+
+    def _setup_observables(self):
+        # Observations are assembled directly in _get_observations; robosuite's observable machinery (updated
+        # at every physics step) is not used.
+        return OrderedDict()
+
+    # ------------------------------------------------------------------ reset
+    def seed_episode(self, seed: int | None) -> None:
+        """Reseed the episode generator in place (robosuite's placement samplers hold the same object)."""
+        if seed is not None:
+            self.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+
+    def reset(self, seed: int | None = None):
+        self.seed_episode(seed)
+        return super().reset()
+
+    def _reset_internal(self):
+        super()._reset_internal()  # sim reset, robot to its init pose, controllers reset
+        rng = self.rng
+        self._randomize_episode(rng)
+        low, high = np.asarray(self.eef_start_low), np.asarray(self.eef_start_high)
+        self._move_eef_to(rng.uniform(low, high))
+        self._occluders.randomize(rng, self.occlusion, self.camera_pos, self.camera_target)
+        self._after_robot_placed(rng)
+        self.sim.forward()
+        self._fast_osc = _FastOSC(self)
+        self.wrench_history = np.zeros((self._n_substeps, 6), dtype=np.float32)
+        self._contact = False
+
+    def _randomize_episode(self, rng: np.random.Generator) -> None:
+        """Per-episode randomization of the task (object placement, colours, masses): edit the live model."""
+
+    def _after_robot_placed(self, rng: np.random.Generator) -> None:
+        """Hook run after the arm is at its start pose (e.g. put a peg in the hand)."""
+
+    def _move_eef_to(self, target, iters: int = 100) -> None:
+        """Put the arm (kinematically) where the end effector is at ``target`` with robosuite's start orientation,
+        by damped least squares, then restart the controller there (goal = current pose, nullspace posture = it)."""
+        m, d = self.sim.model._model, self.sim.data._data
+        qa = self._arm_qpos
+        mujoco.mj_kinematics(m, d)
+        target_ori = d.site_xmat[self._eef_site].reshape(3, 3).copy()
+        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        dofs = np.asarray(self.robots[0]._ref_joint_vel_indexes)
+        for _ in range(iters):
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            err_p = np.asarray(target) - d.site_xpos[self._eef_site]
+            err_o = orientation_error(target_ori, d.site_xmat[self._eef_site].reshape(3, 3).copy())
+            if np.linalg.norm(err_p) < 1e-5 and np.linalg.norm(err_o) < 1e-4:
+                break
+            mujoco.mj_jacSite(m, d, jacp, jacr, self._eef_site)
+            J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
+            err = np.concatenate([err_p, err_o])
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+            d.qpos[qa] += dq
+            lo, hi = m.jnt_range[self.robots[0]._ref_joint_indexes].T
+            d.qpos[qa] = np.clip(d.qpos[qa], lo, hi)
+        d.qvel[:] = 0
+        mujoco.mj_forward(m, d)
+        robot = self.robots[0]
+        robot.composite_controller.update_state()
+        for c in robot.part_controllers.values():
+            c.update_initial_joints(np.array(d.qpos[qa]))  # forced update + OSC resets its goal to here
+
+    # ------------------------------------------------------------------ step
+    @property
+    def task_action_dim(self) -> int:
+        return 4 if self.uses_gripper else 3
+
+    def check_action(self, action) -> np.ndarray:
+        """Validate and clip an action; raises ``ValueError`` (nothing touched) when it is malformed."""
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"action must be a numeric array of shape ({self.task_action_dim},): {e}") from None
+        if a.shape != (self.task_action_dim,):
+            raise ValueError(
+                f"action must have shape ({self.task_action_dim},) for {type(self).__name__}, got shape {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action of shape ({self.task_action_dim},) contains NaN or inf: {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, action):
+        """One 20 Hz control step (25 physics steps). Returns robosuite's (obs, reward, done, info)."""
+        a = self.check_action(action)
+        full = a if self.uses_gripper else np.append(a, self.fixed_gripper)
+        self.timestep += 1
+        sim, robot, fast = self.sim, self.robots[0], self._fast_osc
+        hist = self.wrench_history
+        for i in range(self._n_substeps):
+            if self.lite_physics:
+                sim.step1()
+            else:
+                sim.forward()
+            if i == 0:
+                robot.control(full, policy_step=True)
+            else:
+                fast()
+            if self.lite_physics:
+                sim.step2()
+            else:
+                sim.step()
+            hist[i] = self._read_wrench()
+        self.cur_time += self.control_timestep
+        if self.force_noise_std > 0 or self.torque_noise_std > 0:
+            noise = self.rng.standard_normal(hist.shape)
+            noise[:, :3] *= self.force_noise_std
+            noise[:, 3:] *= self.torque_noise_std
+            hist += noise.astype(np.float32)
+        self._contact = bool(np.max(np.linalg.norm(hist[:, :3], axis=1)) > CONTACT_FORCE_THRESHOLD)
+        reward = float(self.reward(a))
+        success = bool(self._check_success())
+        failure = bool(self._check_failure())
+        self.done = success or failure
+        info = self._info(success)
+        return self._get_observations(), reward, self.done, info
+
+    def _read_wrench(self) -> np.ndarray:
+        """External wrench on the hand in world axes at the sensor site, hand weight removed (see module doc)."""
+        d = self.sim.data._data
+        R = d.site_xmat[self._ft_site].reshape(3, 3)
+        f_site = d.sensordata[self._force_adr : self._force_adr + 3]
+        t_site = d.sensordata[self._torque_adr : self._torque_adr + 3]
+        # MuJoCo's force/torque sensors give the wrench the arm (parent) exerts on the hand (child), in the site
+        # frame. Static balance of the hand: parent wrench + weight + external wrench = 0.
+        b = self._ft_body
+        mass = self.sim.model._model.body_subtreemass[b]
+        weight = mass * self._gravity
+        arm = d.subtree_com[b] - d.site_xpos[self._ft_site]
+        out = np.empty(6)
+        out[:3] = -(R @ f_site) - weight  # what the environment exerts on the hand
+        out[3:] = -(R @ t_site) - np.cross(arm, weight)
+        return out
+
+    def _check_failure(self) -> bool:
+        return False
+
+    def _task_info(self) -> dict:
+        return {}
+
+    def _info(self, success: bool | None = None) -> dict:
+        info = {
+            "is_success": bool(self._check_success()) if success is None else success,
+            "contact": self._contact,
+        }
+        info.update(self._task_info())
+        return info
+
+    # ------------------------------------------------------------------ observations
+    def _get_observations(self, force_update=False):
+        if self._camera is None:
+            self._camera = FastCamera(
+                self.sim.model._model, self.sim.data._data, TASK_CAMERA, self.camera_size, self.camera_size, OBS_GROUPS
+            )
+        hist = self.wrench_history if self.wrench_history is not None else np.zeros((self._n_substeps, 6), np.float32)
+        return OrderedDict(
+            pixels=self._camera.render(),
+            wrench=hist[-1].copy(),
+            wrench_history=hist.copy(),
+            agent_pos=self.agent_pos(),
+        )
+
+    def agent_pos(self) -> np.ndarray:
+        d = self.sim.data._data
+        out = np.zeros(4, dtype=np.float32)
+        out[:3] = d.site_xpos[self._eef_site]
+        if self.uses_gripper:
+            out[3] = d.qpos[self._finger_qpos[0]] - d.qpos[self._finger_qpos[1]]
+        return out
+
+    @property
+    def eef_pos(self) -> np.ndarray:
+        return np.array(self.sim.data._data.site_xpos[self._eef_site])
+
+    @property
+    def gripper_opening(self) -> float:
+        d = self.sim.data._data
+        return float(d.qpos[self._finger_qpos[0]] - d.qpos[self._finger_qpos[1]])
+
+    def render_frame(self, size: int | None = None) -> np.ndarray:
+        """A larger RGB frame for videos: full visual meshes, shadows and 4x MSAA, from the video camera."""
+        if self._video_camera is None:
+            cam = "vt_videoview" if self.video_camera_pos is not None else TASK_CAMERA
+            s = int(size or self.render_size)
+            self._video_camera = FastCamera(
+                self.sim.model._model, self.sim.data._data, cam, s, s, VIDEO_GROUPS, msaa=4, shadows=True
+            )
+        return self._video_camera.render()
+
+    def render_observation_camera(self, size: int) -> np.ndarray:
+        """The observation camera's view (same geom groups as ``pixels``) at another resolution."""
+        cam = FastCamera(self.sim.model._model, self.sim.data._data, TASK_CAMERA, size, size, OBS_GROUPS)
+        try:
+            return cam.render()
+        finally:
+            cam.close()
+
+    def close(self):
+        for cam in (self._camera, self._video_camera):
+            if cam is not None:
+                cam.close()
+        self._camera = self._video_camera = None
+        super().close()

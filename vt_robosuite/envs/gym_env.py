@@ -1,0 +1,97 @@
+"""Gymnasium face of the robosuite tasks (``vt_robosuite/<Task>-v0``).
+
+Observation ``Dict``: ``pixels`` (H, W, 3) uint8, ``wrench`` (6,) float32, ``wrench_history`` (25, 6) float32,
+``agent_pos`` (4,) float32. Action ``Box(-1, 1, (A,), float32)``, A = 3 (delta xyz) or 4 (+ gripper, Pick only);
+actions outside [-1, 1] are clipped; a wrong shape or NaN/inf raises ``ValueError`` before the simulation is touched.
+``reset(seed=s)`` makes the episode reproducible (same seed + same actions -> byte-identical observations).
+See docs/envs.md for each task.
+
+robosuite is imported when an environment is constructed, not when this module is imported.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, check_occlusion
+
+#: task name -> (module, robosuite class)
+TASKS: dict[str, tuple[str, str]] = {
+    "Push": ("vt_robosuite.envs.push", "VTPush"),
+    "DoorOpen": ("vt_robosuite.envs.door_open", "VTDoorOpen"),
+    "Pick": ("vt_robosuite.envs.pick", "VTPick"),
+    "PegInsertion": ("vt_robosuite.envs.peg_insertion", "VTPegInsertion"),
+}
+RENDER_MODES = ("rgb_array",)
+
+
+def task_class(task: str):
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
+    module, name = TASKS[task]
+    return getattr(importlib.import_module(module), name)
+
+
+class VTRobosuiteEnv(gym.Env):
+    """One robosuite task as a gymnasium env. The robosuite env is ``self.task`` (privileged state for experts)."""
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
+
+    def __init__(
+        self,
+        task: str = "DoorOpen",
+        occlusion: str = DEFAULT_OCCLUSION,
+        camera_size: int = 84,
+        curriculum: bool = False,
+        render_mode: str | None = "rgb_array",
+        render_size: int = 256,
+        **task_kwargs,
+    ):
+        cls = task_class(task)
+        check_occlusion(occlusion)
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"invalid render_mode {render_mode!r}; valid values: None, {', '.join(RENDER_MODES)}")
+        self.task_name = task
+        self.render_mode = render_mode
+        self.task = cls(
+            occlusion=occlusion, camera_size=camera_size, curriculum=curriculum, render_size=render_size, **task_kwargs
+        )
+        n = int(camera_size)
+        k = self.task._n_substeps
+        self.action_space = spaces.Box(-1.0, 1.0, (self.task.task_action_dim,), dtype=np.float32)
+        self.observation_space = spaces.Dict(
+            {
+                "pixels": spaces.Box(0, 255, (n, n, 3), dtype=np.uint8),
+                "wrench": spaces.Box(-np.inf, np.inf, (6,), dtype=np.float32),
+                "wrench_history": spaces.Box(-np.inf, np.inf, (k, 6), dtype=np.float32),
+                "agent_pos": spaces.Box(-np.inf, np.inf, (4,), dtype=np.float32),
+            }
+        )
+
+    # robosuite's task object, for code that expects the name
+    @property
+    def sim_env(self):
+        return self.task
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs = self.task.reset(seed=seed)
+        return dict(obs), self.task._info()
+
+    def step(self, action):
+        obs, reward, done, info = self.task.step(action)
+        return dict(obs), float(reward), bool(done), False, info
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.task.render_frame()
+        return None
+
+    def close(self):
+        if getattr(self, "task", None) is not None:
+            self.task.close()
+            self.task = None

@@ -1,0 +1,101 @@
+"""Fast camera for small observation images.
+
+robosuite's default offscreen pipeline renders an 84x84 camera at ~15-19 frames/s on a CPU (Mesa llvmpipe): a 4096^2
+shadow map, 4x MSAA, a 640x480 offscreen buffer and the Panda's 350k-vertex visual meshes. ``FastCamera`` renders the
+same scene through its own ``mujoco.Renderer`` sized to the camera, with no shadow map, no MSAA, no reflections and no
+skybox, and draws the robot with its (low-poly) collision meshes coloured like the visual ones
+(see ``base.ROBOT_PROXY_GROUP``), so the picture stays a faithful view of the scene at ~10x the speed.
+"""
+
+from __future__ import annotations
+
+import atexit
+import weakref
+
+import mujoco
+import numpy as np
+
+_LIVE: "weakref.WeakSet[FastCamera]" = weakref.WeakSet()
+_EXIT_HOOK = []
+
+
+def _close_all() -> None:
+    # Free GL contexts while EGL is still loaded; left to garbage collection at interpreter exit they raise.
+    for cam in list(_LIVE):
+        try:
+            cam.close()
+        except Exception:  # noqa: BLE001 - best effort at exit
+            pass
+
+# Geom groups (see base.py for who lives where):
+#   0: collision geoms of the scene (not drawn), 1: visual geoms of the scene, occluders, markers,
+#   2: robot collision geoms, recoloured: the light robot drawn in observations,
+#   3: robot visual meshes (heavy; drawn only in `render()` frames for videos).
+OBS_GROUPS = (1, 2)
+VIDEO_GROUPS = (1, 3)
+
+
+def _scene_option(groups) -> mujoco.MjvOption:
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 0
+    for g in groups:
+        opt.geomgroup[g] = 1
+    opt.sitegroup[:] = 0  # no sites (robosuite's grip-site markers etc.)
+    return opt
+
+
+class FastCamera:
+    """Renders one named camera of a live ``MjModel``/``MjData`` into a uint8 (H, W, 3) array.
+
+    Args:
+        model, data: the raw MuJoCo structs (``sim.model._model``, ``sim.data._data``).
+        camera: camera name.
+        height, width: image size; the offscreen buffer is sized to exactly this.
+        groups: geom groups to draw.
+        msaa: multisampling (0 for observations; videos may use 4).
+        shadows: draw shadows (off for observations).
+    """
+
+    def __init__(self, model, data, camera: str, height: int, width: int, groups=OBS_GROUPS, msaa: int = 0, shadows=False):
+        self.model, self.data = model, data
+        self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if self.camera_id < 0:
+            raise ValueError(f"camera {camera!r} not in the model")
+        # The offscreen buffer and the shadow map are allocated from these when the GL context is made.
+        vis = model.vis
+        old = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.shadowsize)
+        vis.global_.offwidth, vis.global_.offheight = int(width), int(height)
+        vis.quality.offsamples = int(msaa)
+        vis.quality.shadowsize = 2048 if shadows else 0
+        try:
+            self.renderer = mujoco.Renderer(model, height=int(height), width=int(width))
+        finally:
+            vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.shadowsize = old
+        self.option = _scene_option(groups)
+        flags = self.renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        self._out = np.empty((int(height), int(width), 3), dtype=np.uint8)
+        _LIVE.add(self)
+        if not _EXIT_HOOK:
+            # Registered after MuJoCo's EGL module registered its own exit hook (which terminates the display), so
+            # that ours runs first (atexit is last-in first-out).
+            atexit.register(_close_all)
+            _EXIT_HOOK.append(True)
+
+    def render(self) -> np.ndarray:
+        r = self.renderer
+        r.update_scene(self.data, camera=self.camera_id, scene_option=self.option)
+        return r.render(out=self._out).copy()
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            renderer, self.renderer = self.renderer, None
+            renderer.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - GL may already be gone
+            pass
