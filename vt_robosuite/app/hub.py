@@ -220,6 +220,12 @@ def resolve_pretrained_path(path_or_repo_id: str | Path, *, revision: str | None
                                       allow_patterns=allow_patterns))
 
 
+def download_policy(repo_id: str, revision: str | None = None) -> Path:
+    """A policy repo's files in the Hub cache: what `vt-slac eval --policy.path USER/NAME` loads. The card, its
+    curve image and `run.json` come too (small), so the caller can read the training task from `run.json`."""
+    return resolve_pretrained_path(repo_id, revision=revision)
+
+
 # --- pushing ----------------------------------------------------------------------------------------------------------
 
 
