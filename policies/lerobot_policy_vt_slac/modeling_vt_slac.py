@@ -1,0 +1,245 @@
+"""`VTSlacPolicy`: the learning core's `vt_slac.SLAC` as a LeRobot `PreTrainedPolicy`.
+
+Nothing of SLAC is re-implemented here. The policy only translates:
+
+* LeRobot batches (`observation.images.<camera>` float in [0, 1], `observation.wrench`, `observation.wrench_history`,
+  `action`, `next.reward`, windows of S + 1 frames) <-> the core's batch (`vt_slac.constants`);
+* LeRobot's training loop (one optimizer, `loss.backward()`, `optimizer.step()`, then `policy.update()`) <-> the
+  core's update steps, which compute SLAC's four losses and hand each to its own optimizer (`SLAC.optimizers`).
+  `forward` runs those update steps with the optimizers replaced by `_DeferredStep`s that keep, for each loss, the
+  gradient it gives its own parameters and change no weight. It returns a loss whose gradient is exactly those
+  per-group gradients, so LeRobot's optimizer (parameter groups with the core's learning rates, from
+  `get_optim_params`) takes the steps and `update()` moves the target critics.
+* the per-episode observation / action history for acting: `vt_slac.ObservationHistory`, one per environment.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, REWARD
+
+from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
+from vt_slac import constants as C
+from vt_slac.algorithm import SLAC, ObservationHistory
+
+
+def to_uint8_images(images: Tensor) -> Tensor:
+    """LeRobot images (float in [0, 1], from the env or decoded video) -> the core's raw uint8 pixels."""
+    if images.dtype == torch.uint8:
+        return images
+    return images.mul(255.0).round_().clamp_(0, 255).to(torch.uint8)
+
+
+class _DeferredStep:
+    """Stands in for one of the core's optimizers while `forward` runs the core's update steps.
+
+    The core calls `zero_grad()`, `loss.backward()`, `step()` for each of its losses. Here `zero_grad` clears every
+    gradient of the module (so what backward leaves next belongs to this loss alone) and `step` adds the gradient on
+    this optimizer's own parameters to `collected`, dropping what the loss left elsewhere (e.g. the actor loss's
+    gradient on the critics), exactly as separate optimizers would ignore it. No weight changes.
+    """
+
+    def __init__(self, own: list[nn.Parameter], everything: list[nn.Parameter], collected: dict):
+        self.own, self.everything, self.collected = own, everything, collected
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        for p in self.everything:
+            p.grad = None
+
+    def step(self) -> None:
+        for p in self.own:
+            if p.grad is not None:
+                previous = self.collected.get(p)
+                self.collected[p] = p.grad if previous is None else previous + p.grad
+                p.grad = None
+
+
+class VTSlacPolicy(PreTrainedPolicy):
+    config_class = VTSlacConfig
+    name = "vt_slac"
+
+    def __init__(self, config: VTSlacConfig, **kwargs):
+        # make_policy passes dataset_stats / dataset_meta: SLAC needs neither (identity normalization)
+        super().__init__(config)
+        config.validate_features()
+        self.config: VTSlacConfig = config
+        self.slac = SLAC(config.slac_config(), config.action_dim, config.wrench_history_len)
+        self.reset()
+
+    @classmethod
+    def from_slac(cls, slac: SLAC, input_features: dict, output_features: dict, **policy_fields) -> "VTSlacPolicy":
+        """Wrap an existing core module (e.g. the one `vt-slac train` trains) without copying its weights.
+
+        `input_features` / `output_features`: LeRobot features, e.g. from `vt_robosuite.lerobot_env`'s
+        `VTRobosuiteEnv(task=...).policy_features()`, so the checkpoint runs in `lerobot-eval` as it is.
+        """
+        config = VTSlacConfig.from_slac_config(
+            slac.config, input_features=input_features, output_features=output_features, **policy_fields
+        )
+        policy = cls(config)
+        if (slac.action_dim, slac.wrench_history_len) != (config.action_dim, config.wrench_history_len):
+            raise ValueError(
+                f"slac was built for action_dim={slac.action_dim}, wrench_history_len={slac.wrench_history_len}; "
+                f"the features say action_dim={config.action_dim}, wrench_history_len={config.wrench_history_len}"
+            )
+        policy.slac = slac
+        return policy
+
+    # --- saving: a checkpoint is complete on its own ------------------------------------------------------------
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        """config.json + model.safetensors, plus the (stateless) processors, so that `lerobot-eval` and
+        `make_pre_post_processors(pretrained_path=...)` accept any saved policy, not only lerobot-train's."""
+        super()._save_pretrained(save_directory, state_dict=state_dict)
+        from lerobot_policy_vt_slac.processor_vt_slac import make_vt_slac_pre_post_processors
+
+        for pipeline in make_vt_slac_pre_post_processors(self.config):
+            pipeline.save_pretrained(save_directory)
+
+    # --- acting -------------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Start new episodes: forget every environment's frames and actions."""
+        self._histories: list[ObservationHistory] | None = None
+        self._last_actions: np.ndarray | None = None
+
+    def _raw_observations(self, batch: dict[str, Tensor]) -> list[dict[str, np.ndarray]]:
+        images = to_uint8_images(batch[self.config.image_key])
+        wrench, history = batch[OBS_WRENCH], batch[OBS_WRENCH_HISTORY]
+        if images.ndim == 3:  # unbatched
+            images, wrench, history = images[None], wrench[None], history[None]
+        if wrench.ndim == 1:
+            wrench = wrench[None]
+        if history.ndim == 2:
+            history = history[None]
+        images = images.permute(0, 2, 3, 1).cpu().numpy()  # the env's (H, W, 3) layout
+        wrench = wrench.float().cpu().numpy()
+        history = history.float().cpu().numpy()
+        return [
+            {C.OBS_PIXELS: images[i], C.OBS_WRENCH: wrench[i], C.OBS_WRENCH_HISTORY: history[i]}
+            for i in range(images.shape[0])
+        ]
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """One action per environment from its last S frames and S - 1 actions (kept here between calls)."""
+        observations = self._raw_observations(batch)
+        if self._histories is None or len(self._histories) != len(observations):
+            self._histories = [ObservationHistory(self.config.seq_len, self.config.action_dim) for _ in observations]
+            for history, obs in zip(self._histories, observations):
+                history.reset(obs)
+        else:
+            for history, action, obs in zip(self._histories, self._last_actions, observations):
+                history.append(action, obs)
+        deterministic = not (self.training or self.config.stochastic_eval)
+        actions = np.stack([self.slac.act(history, deterministic=deterministic) for history in self._histories])
+        self._last_actions = actions
+        return torch.from_numpy(actions).to(batch[self.config.image_key].device)
+
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        raise NotImplementedError("vt_slac acts one step at a time from its own history: use select_action")
+
+    # --- offline training (lerobot-train) -----------------------------------------------------------------------
+    def core_batch(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], int]:
+        """A LeRobot batch of S + 1 frame windows -> the core's batch, without windows that cross an episode end.
+
+        LeRobot pads a window that runs past its episode's last frame by repeating that frame (`<key>_is_pad`);
+        such windows are not real transitions and are dropped (lerobot-train's sampler never draws them, thanks to
+        `drop_n_last_frames`). `dones` are zero: LeRobot stores each frame's observation with the action taken from
+        it, so the observation after an episode's last action is never stored and a window of S + 1 stored frames
+        never contains the terminal transition.
+        """
+        s = self.config.seq_len
+        images = batch[self.config.image_key]
+        if images.ndim != 5 or images.shape[1] != s + 1:
+            raise ValueError(
+                f"batch[{self.config.image_key!r}] has shape {tuple(images.shape)}, expected (B, seq_len + 1 = {s + 1}, "
+                f"3, H, W): train with the policy's observation_delta_indices (lerobot-train does)"
+            )
+        rewards = batch[REWARD]
+        if rewards.ndim == 2:
+            rewards = rewards[..., None]
+        valid = torch.ones(images.shape[0], dtype=torch.bool, device=images.device)
+        for key, value in batch.items():
+            if key.endswith("_is_pad") and isinstance(value, Tensor):
+                valid &= ~value.reshape(value.shape[0], -1).any(dim=1)
+        core = {
+            C.IMAGES: to_uint8_images(images),
+            C.WRENCH: batch[OBS_WRENCH].float(),
+            C.WRENCH_HISTORY: batch[OBS_WRENCH_HISTORY].float(),
+            C.ACTIONS: batch[ACTION].float(),
+            C.REWARDS: rewards.float(),
+        }
+        core[C.DONES] = torch.zeros_like(core[C.REWARDS])
+        n_valid = int(valid.sum())
+        if n_valid < 2:
+            raise ValueError(
+                f"only {n_valid} of {images.shape[0]} windows lie inside one episode; SLAC needs at least 2 "
+                f"(alignment negatives come from another window): use a larger --batch_size"
+            )
+        if n_valid < images.shape[0]:
+            core = {k: v[valid] for k, v in core.items()}
+        return core, n_valid
+
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        """SLAC's model loss and actor-critic losses on a batch of windows; gradients as the core's optimizers
+        would see them, weights unchanged (LeRobot's optimizer steps, `update()` moves the target critics)."""
+        if reduction != "mean":
+            raise ValueError(f"vt_slac computes batch-mean losses only, got reduction={reduction!r}")
+        core, n_windows = self.core_batch(batch)
+        slac = self.slac
+        everything = list(slac.parameters())
+        collected: dict[nn.Parameter, Tensor] = {}
+        real_optimizers = slac.optimizers
+        slac.optimizers = {
+            name: _DeferredStep([p for g in opt.param_groups for p in g["params"]], everything, collected)
+            for name, opt in real_optimizers.items()
+        }
+        # the core's actor-critic step also moves the target critics and counts the update: that is update()'s job
+        target_before = [p.detach().clone() for p in slac.critic_target.parameters()]
+        updates_before = slac.num_updates.clone()
+        try:
+            with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
+                metrics = slac.update_model(core)
+                metrics.update(slac.update_actor_critic(core))
+        finally:
+            slac.optimizers = real_optimizers
+            with torch.no_grad():
+                for p, before in zip(slac.critic_target.parameters(), target_before):
+                    p.copy_(before)
+                slac.num_updates.copy_(updates_before)
+            for p in everything:
+                p.grad = None
+
+        total = sum(metrics[k] for k in ("model/model_loss", "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"))
+        loss = torch.tensor(total, device=slac.device)
+        if torch.is_grad_enabled() and collected:
+            # value: the sum of the four losses; gradient w.r.t. each parameter: the collected one
+            surrogate = sum((p * g.detach()).sum() for p, g in collected.items())
+            loss = loss + surrogate - surrogate.detach()
+        metrics["windows"] = n_windows
+        return loss, metrics
+
+    def get_optim_params(self) -> list[dict]:
+        """One parameter group per core optimizer (model, critic, actor, alpha) with the core's learning rate; a
+        parameter two core optimizers share (the encoder with `critic_grad_to_encoder`) goes to the first."""
+        groups, seen = [], set()
+        for optimizer in self.slac.optimizers.values():
+            for group in optimizer.param_groups:
+                params = [p for p in group["params"] if id(p) not in seen]
+                seen.update(id(p) for p in params)
+                if params:
+                    groups.append({"params": params, "lr": group["lr"]})
+        return groups
+
+    @torch.no_grad()
+    def update(self) -> None:
+        """After each optimizer step (lerobot-train calls it): Polyak-average the target critics, count the update."""
+        target, online = list(self.slac.critic_target.parameters()), list(self.slac.critic.parameters())
+        torch._foreach_lerp_(target, online, self.config.tau)
+        self.slac.num_updates += 1
+
+
+__all__ = ["VTSlacPolicy", "to_uint8_images"]
