@@ -4,6 +4,11 @@ robosuite registers environment classes through its metaclass when they are defi
 all it takes: ``import vt_robosuite.envs.tasks; robosuite.make("VTPush", ...)``.
 """
 
-from vt_robosuite.envs.door_open import VTDoorOpen  # noqa: F401
+from vt_robosuite.envs.door_open import VTDoorOpen
+from vt_robosuite.envs.peg_insertion import VTPegInsertion
+from vt_robosuite.envs.pick import VTPick
+from vt_robosuite.envs.push import VTPush
 
-__all__ = ["VTDoorOpen"]
+ROBOSUITE_NAMES = {"Push-v0": "VTPush", "DoorOpen-v0": "VTDoorOpen", "Pick-v0": "VTPick", "PegInsertion-v0": "VTPegInsertion"}
+
+__all__ = ["VTDoorOpen", "VTPegInsertion", "VTPick", "VTPush", "ROBOSUITE_NAMES"]
