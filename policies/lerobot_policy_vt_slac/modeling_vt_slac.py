@@ -93,6 +93,9 @@ class VTSlacPolicy(PreTrainedPolicy):
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """config.json + model.safetensors, plus the (stateless) processors, so that `lerobot-eval` and
         `make_pre_post_processors(pretrained_path=...)` accept any saved policy, not only lerobot-train's."""
+        if state_dict is None:
+            # channels_last conv weights (SlacConfig.channels_last) are not contiguous, which safetensors rejects
+            state_dict = {name: tensor.contiguous() for name, tensor in self.state_dict().items()}
         super()._save_pretrained(save_directory, state_dict=state_dict)
         from lerobot_policy_vt_slac.processor_vt_slac import make_vt_slac_pre_post_processors
 
