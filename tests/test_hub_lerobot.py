@@ -1,0 +1,83 @@
+"""A real `VTSlacPolicy` checkpoint pushed with `vt-slac push` loads from the Hub id through LeRobot's own code
+(`VTSlacPolicy.from_pretrained`, `PreTrainedConfig.from_pretrained`, the processors: what `lerobot-eval
+--policy.path USER/NAME` calls) in a fresh cache, and acts exactly like the policy that was saved."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from test_hub_push_pull import sha256
+
+from vt_robosuite.app import cli, hub
+
+REPO = f"{USER}/vt-slac-toy"
+
+
+def small_policy():
+    from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
+
+    config = VTSlacConfig(encoder="concat", image_size=32, seq_len=2, feature_dim=32, z1_dim=4, z2_dim=8,
+                          latent_hidden_dim=16, decoder_channels=(16, 8, 8, 8), conv_channels=(8, 8, 8, 8),
+                          image_feature_dim=16, tactile_feature_dim=8, ac_hidden_dim=16, bf16_autocast=False,
+                          channels_last=False, device="cpu")
+    config.set_default_features(action_dim=3, wrench_history_len=5)
+    torch.manual_seed(0)
+    return VTSlacPolicy(config)
+
+
+def observation(step: int) -> dict[str, torch.Tensor]:
+    generator = torch.Generator().manual_seed(step)
+    return {"observation.images.taskview": torch.rand(1, 3, 32, 32, generator=generator),
+            "observation.wrench": 20 * torch.randn(1, 6, generator=generator),
+            "observation.wrench_history": 20 * torch.randn(1, 5, 6, generator=generator)}
+
+
+def test_vt_slac_policy_from_the_hub_loads_and_acts(loopback_hub, tmp_path, monkeypatch):  # noqa: F811
+    from huggingface_hub import constants
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.processor import PolicyProcessorPipeline
+    from lerobot_policy_vt_slac import VTSlacPolicy
+
+    saved = small_policy()
+    saved.save_pretrained(tmp_path / "pretrained_model")
+    assert cli.main(["push", "--policy.path", str(tmp_path / "pretrained_model"), "--repo-id", REPO]) == 0
+
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "fresh_cache"))
+    assert PreTrainedConfig.from_pretrained(REPO).type == "vt_slac"
+    loaded = VTSlacPolicy.from_pretrained(REPO)  # LeRobot's hf_hub_download path
+    for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):
+        assert sha256(hub.resolve_pretrained_path(REPO) / name) == sha256(tmp_path / "pretrained_model" / name)
+    preprocessor = PolicyProcessorPipeline.from_pretrained(REPO, config_filename="policy_preprocessor.json")
+
+    saved.eval()
+    saved.reset()
+    loaded.reset()
+    for step in range(3):  # a few steps, so the per-episode history the policy keeps is exercised too
+        batch = preprocessor(observation(step))
+        action = loaded.select_action(batch)
+        assert action.shape == (1, 3) and torch.all(action.abs() <= 1)
+        torch.testing.assert_close(action, saved.select_action(observation(step)))
+
+
+@pytest.mark.slow  # a lerobot-eval child process: ~20-45 s, mostly imports
+def test_lerobot_eval_takes_a_hub_id_from_the_loopback_endpoint(loopback_hub, tmp_path, monkeypatch):  # noqa: F811
+    """`lerobot-eval --policy.path=USER/NAME` in a child process that only knows HF_ENDPOINT / HF_HUB_CACHE."""
+    import subprocess
+
+    from lerobot_policy_vt_slac import VTSlacPolicy
+
+    config = small_policy().config
+    config.set_default_features(action_dim=2, wrench_history_len=5)  # ToyReach-v0's defaults
+    VTSlacPolicy(config).save_pretrained(tmp_path / "pretrained_model")
+    hub.push_policy(tmp_path / "pretrained_model", f"{USER}/toy")
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "fresh_cache"))
+    result = subprocess.run(
+        ["lerobot-eval", f"--policy.path={USER}/toy", "--env.type=vt_robosuite", "--env.task=ToyReach-v0",
+         "--env.camera_size=32", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+         f"--output_dir={tmp_path / 'eval'}"],
+        capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "'pc_success'" in result.stdout + result.stderr and "'n_episodes': 1" in result.stdout + result.stderr
+    assert loopback_hub.requests_matching("GET", rf"^/{USER}/toy/resolve/main/model\.safetensors$")
+    assert list((tmp_path / "fresh_cache").glob(f"models--{USER}--toy/snapshots/*/model.safetensors"))
