@@ -56,6 +56,7 @@ CONTROL_FREQ = 20  # Hz
 TASK_CAMERA = "vt_taskview"
 ROBOT_PROXY_GROUP = 2  # robot collision geoms, drawn in observations
 ROBOT_VISUAL_GROUP = 3  # robot visual meshes, drawn only in render() frames
+OFFVIEW_GROUP = 4  # static scenery outside the task camera's view, drawn only in render() frames
 
 # Colours for the robot's collision meshes when they stand in for the visual meshes in observations.
 _PANDA_WHITE = np.array([0.92, 0.92, 0.92, 1.0])
@@ -83,10 +84,42 @@ def lookat_quat(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return quat
 
 
-class _FastOSC:
-    """robosuite's OSC_POSITION ``run_controller`` (fixed base, fixed impedance, no interpolator), minus overhead."""
+def _osc_torques(jacp, jacr, M, qvel, qpos, bias, lo, hi, ref_pos, ref_ori, origin_pos, origin_ori, goal_pos,
+                 goal_ori, kp, kd, initial_joint, i0, i1):
+    """robosuite OSC (uncoupled position/orientation, fixed impedance) torques for the dofs ``i0:i1``."""
+    J_pos = np.ascontiguousarray(jacp[:, i0:i1])
+    J_ori = np.ascontiguousarray(jacr[:, i0:i1])
+    J_full = np.vstack((J_pos, J_ori))
+    mass = np.ascontiguousarray(M[i0:i1, i0:i1])
+    ref_pos_vel = jacp @ qvel
+    ref_ori_vel = jacr @ qvel
+    desired_pos = origin_pos + np.dot(origin_ori, goal_pos)
+    ori_error = orientation_error(np.dot(origin_ori, goal_ori), ref_ori)
+    desired_force = (desired_pos - ref_pos) * kp[0:3] + (-ref_pos_vel) * kd[0:3]
+    desired_torque = ori_error * kp[3:6] + (-ref_ori_vel) * kd[3:6]
+    _, lambda_pos, lambda_ori, nullspace = opspace_matrices(mass, J_full, J_pos, J_ori)
+    wrench = np.concatenate((lambda_pos @ desired_force, lambda_ori @ desired_torque))
+    torques = J_full.T @ wrench + bias[i0:i1]
+    torques = torques + nullspace_torques(
+        mass, nullspace, initial_joint, np.ascontiguousarray(qpos[i0:i1]), np.ascontiguousarray(qvel[i0:i1])
+    )
+    return np.minimum(np.maximum(torques, lo), hi)
 
-    def __init__(self, env: "VTManipulationEnv"):
+
+try:  # compile it (robosuite's control utilities are numba-jitted too; same functions, same math)
+    import numba
+
+    _osc_torques_jit = numba.njit(cache=True)(_osc_torques)
+except ImportError:  # pragma: no cover
+    _osc_torques_jit = _osc_torques
+
+
+class _FastOSC:
+    """robosuite's OSC_POSITION ``run_controller`` (fixed base, fixed impedance, no interpolator), minus overhead:
+    the same control law (robosuite's ``opspace_matrices``/``orientation_error``/``nullspace_torques``, its gains,
+    goal and nullspace posture) compiled into one function."""
+
+    def __init__(self, env: "VTManipulationEnv", jit: bool = True):
         robot = env.robots[0]
         self.arm = robot.arms[0]
         self.ctrl = robot.part_controllers[self.arm]
@@ -96,40 +129,36 @@ class _FastOSC:
         self.m, self.d = env.sim.model._model, env.sim.data._data
         self.site = env.sim.model.site_name2id(c.ref_name)
         qi = np.asarray(c.qvel_index)
-        self.qi = slice(int(qi[0]), int(qi[-1]) + 1) if np.all(np.diff(qi) == 1) else qi
+        assert np.all(np.diff(qi) == 1), "arm dofs must be contiguous"
+        self.i0, self.i1 = int(qi[0]), int(qi[-1]) + 1
         nv = self.m.nv
         self.jacp, self.jacr, self.M = np.zeros((3, nv)), np.zeros((3, nv)), np.zeros((nv, nv))
         self.act = np.asarray(robot._ref_actuators_indexes_dict[self.arm])
-        self.lo = env.sim.model.actuator_ctrlrange[self.act, 0].copy()
-        self.hi = env.sim.model.actuator_ctrlrange[self.act, 1].copy()
+        self.act_slice = slice(int(self.act[0]), int(self.act[-1]) + 1) if np.all(np.diff(self.act) == 1) else self.act
+        self.lo = np.ascontiguousarray(env.sim.model.actuator_ctrlrange[self.act, 0])
+        self.hi = np.ascontiguousarray(env.sim.model.actuator_ctrlrange[self.act, 1])
+        self.fn = _osc_torques_jit if jit else _osc_torques
         # The robot base is welded to the world: the base-centre velocity robosuite subtracts is identically zero.
         base_site = env.sim.model.site_name2id(f"{c.naming_prefix}{c.part_name}_center")
         jp = np.zeros((3, nv))
         mujoco.mj_jacSite(self.m, self.d, jp, None, base_site)
         assert not jp.any(), "fast OSC assumes a fixed robot base"
 
-    def __call__(self) -> None:
-        c, m, d, qi = self.ctrl, self.m, self.d, self.qi
+    def torques(self) -> np.ndarray:
+        c, m, d = self.ctrl, self.m, self.d
         mujoco.mj_jacSite(m, d, self.jacp, self.jacr, self.site)
-        J_pos = np.ascontiguousarray(self.jacp[:, qi])
-        J_ori = np.ascontiguousarray(self.jacr[:, qi])
-        J_full = np.vstack([J_pos, J_ori])
-        ref_pos = d.site_xpos[self.site]
-        ref_ori = d.site_xmat[self.site].reshape(3, 3)
-        qvel = d.qvel
-        ref_pos_vel = self.jacp @ qvel
-        ref_ori_vel = self.jacr @ qvel
         mujoco.mj_fullM(m, self.M, d.qM)
-        mass = np.ascontiguousarray(self.M[qi, qi] if isinstance(qi, slice) else self.M[qi, :][:, qi])
-        desired_pos = c.origin_pos + np.dot(c.origin_ori, c.goal_pos)
-        ori_error = orientation_error(np.dot(c.origin_ori, c.goal_ori), ref_ori)
-        desired_force = (desired_pos - ref_pos) * c.kp[0:3] + (-ref_pos_vel) * c.kd[0:3]
-        desired_torque = ori_error * c.kp[3:6] + (-ref_ori_vel) * c.kd[3:6]
-        _, lambda_pos, lambda_ori, nullspace = opspace_matrices(mass, J_full, J_pos, J_ori)
-        wrench = np.concatenate([lambda_pos @ desired_force, lambda_ori @ desired_torque])
-        torques = J_full.T @ wrench + d.qfrc_bias[qi]
-        torques += nullspace_torques(mass, nullspace, c.initial_joint, d.qpos[qi], qvel[qi])
-        d.ctrl[self.act] = np.clip(torques, self.lo, self.hi)
+        return self.fn(
+            self.jacp, self.jacr, self.M, d.qvel, d.qpos, d.qfrc_bias, self.lo, self.hi,
+            d.site_xpos[self.site], d.site_xmat[self.site].reshape(3, 3),
+            np.asarray(c.origin_pos, dtype=np.float64), np.ascontiguousarray(c.origin_ori, dtype=np.float64),
+            np.asarray(c.goal_pos, dtype=np.float64), np.ascontiguousarray(c.goal_ori, dtype=np.float64),
+            np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64),
+            np.asarray(c.initial_joint, dtype=np.float64), self.i0, self.i1,
+        )
+
+    def __call__(self) -> None:
+        self.d.ctrl[self.act_slice] = self.torques()
 
 
 class VTManipulationEnv(ManipulationEnv):
@@ -249,11 +278,43 @@ class VTManipulationEnv(ManipulationEnv):
                 m.geom_group[g] = ROBOT_PROXY_GROUP
                 dark = "finger" in name or "pad" in name or "mount0_" in name
                 m.geom_rgba[g] = _PANDA_DARK if dark else _PANDA_WHITE
+            # No robot self-collision (not needed by the tasks, and the arm's mesh pairs dominate collision
+            # detection): robot geoms collide only with geoms whose contype has bit 0 (table, objects).
+            if m.geom_contype[g] != 0:
+                m.geom_contype[g] = 2
+            if m.geom_conaffinity[g] != 0:
+                m.geom_conaffinity[g] = 1
         # Joint-axis markers etc. are sites (not drawn). Robot links 7/hand are dark on a real Panda.
         for g in range(m.ngeom):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
             if m.geom_group[g] == ROBOT_PROXY_GROUP and ("link7" in name or "link0" in name):
                 m.geom_rgba[g] = _PANDA_DARK if "link7" in name else _PANDA_WHITE
+
+    def _cull_offview_scenery(self):
+        """Static visual geoms whose bounding sphere lies outside the task camera's frustum go to OFFVIEW_GROUP:
+        they could not appear in ``pixels`` but each still costs a draw call on a software renderer."""
+        m, d = self.sim.model._model, self.sim.data._data
+        mujoco.mj_kinematics(m, d)
+        cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, TASK_CAMERA)
+        p, R = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
+        t = np.tan(np.deg2rad(m.cam_fovy[cam]) / 2)
+        norm = np.sqrt(1 + t * t)
+        occ = set(self._occluders.geom_ids.tolist())
+        for g in range(m.ngeom):
+            if m.geom_group[g] != 1 or g in occ or m.body_weldid[m.geom_bodyid[g]] != 0:
+                continue
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+                continue
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if name.startswith("table_leg") and p[2] > self.table_offset[2]:
+                m.geom_group[g] = OFFVIEW_GROUP  # under the table top, seen from above
+                continue
+            v = R.T @ (d.geom_xpos[g] - p)
+            r = m.geom_rbound[g]
+            depth = -v[2]
+            out = depth < -r or any((s * v[k] - t * depth) / norm > r for k in (0, 1) for s in (1, -1))
+            if out:
+                m.geom_group[g] = OFFVIEW_GROUP
 
     def _setup_references(self):
         super()._setup_references()
@@ -268,7 +329,12 @@ class VTManipulationEnv(ManipulationEnv):
         self._arm_qpos = np.asarray(self.robots[0]._ref_joint_pos_indexes)
         self._occluders = Occluders(m._model)
         self._n_substeps = int(round(self.control_timestep / self.model_timestep))
+        k = self._n_substeps
+        self._raw_ft, self._raw_rot, self._raw_arm = np.zeros((k, 6)), np.zeros((k, 9)), np.zeros((k, 3))
         self._gravity = np.array(m._model.opt.gravity)
+        if not getattr(self, "_culled", False):
+            self._cull_offview_scenery()
+            self._culled = True
 
     def _setup_observables(self):
         # Observations are assembled directly in _get_observations; robosuite's observable machinery (updated
@@ -295,7 +361,13 @@ class VTManipulationEnv(ManipulationEnv):
         self._after_robot_placed(rng)
         self.sim.forward()
         self._fast_osc = _FastOSC(self)
-        self.wrench_history = np.zeros((self._n_substeps, 6), dtype=np.float32)
+        # The reset observation's history: the current (static) reading, repeated.
+        d = self.sim.data._data
+        self._raw_ft[:, :3] = d.sensordata[self._force_adr : self._force_adr + 3]
+        self._raw_ft[:, 3:] = d.sensordata[self._torque_adr : self._torque_adr + 3]
+        self._raw_rot[:] = d.site_xmat[self._ft_site]
+        self._raw_arm[:] = d.subtree_com[self._ft_body] - d.site_xpos[self._ft_site]
+        self.wrench_history = self._wrench_from_raw()
         self._contact = False
 
     def _randomize_episode(self, rng: np.random.Generator) -> None:
@@ -353,34 +425,80 @@ class VTManipulationEnv(ManipulationEnv):
             raise ValueError(f"action of shape ({self.task_action_dim},) contains NaN or inf: {a.tolist()}")
         return np.clip(a, -1.0, 1.0)
 
+    def _policy_step(self, full_action) -> None:
+        """First physics step of a control step: robosuite's goal update for arm and gripper (``set_goal``), the
+        gripper's controller, the arm torques. This is ``FixedBaseRobot.control(policy_step=True)`` without its
+        proprioception buffers (robosuite observables, not used here)."""
+        robot = self.robots[0]
+        cc = robot.composite_controller
+        for c in cc.part_controllers.values():
+            c.new_update = True  # the state changed since the last goal: let set_goal's update() refresh it
+        cc.update_state()
+        cc.set_goal(full_action)
+        for part, c in cc.part_controllers.items():
+            if part == self._fast_osc.arm:
+                self._fast_osc()
+                c.new_update = True
+            else:
+                idx = robot._ref_actuators_indexes_dict[part]
+                lo = self.sim.model.actuator_ctrlrange[idx, 0]
+                hi = self.sim.model.actuator_ctrlrange[idx, 1]
+                self.sim.data.ctrl[idx] = np.clip(c.run_controller(), lo, hi)
+
+    def _simulate(self, full_action) -> None:
+        """25 physics steps under one action, recording the wrist wrench after each into ``wrench_history``."""
+        sim, fast, n = self.sim, self._fast_osc, self._n_substeps
+        d = sim.data._data
+        raw, rot, arm = self._raw_ft, self._raw_rot, self._raw_arm
+        fa, ta, site, body = self._force_adr, self._torque_adr, self._ft_site, self._ft_body
+        lite = self.lite_physics
+        for i in range(n):
+            if lite:
+                sim.step1()
+            else:
+                sim.forward()
+            if i == 0:
+                self._policy_step(full_action)
+            else:
+                fast()
+            if lite:
+                sim.step2()
+            else:
+                sim.step()
+            # the sensors, site frame and hand COM all belong to the state before this step's integration
+            raw[i, :3] = d.sensordata[fa : fa + 3]
+            raw[i, 3:] = d.sensordata[ta : ta + 3]
+            rot[i] = d.site_xmat[site]
+            arm[i] = d.subtree_com[body] - d.site_xpos[site]
+        self.wrench_history = self._wrench_from_raw()
+
+    def _wrench_from_raw(self) -> np.ndarray:
+        """External wrench on the hand, world axes, at the sensor site, hand weight removed (see module doc).
+
+        MuJoCo's force/torque sensors give the wrench the arm (parent) exerts on the hand (child), in the site frame.
+        Static balance of the hand: parent wrench + weight + external wrench = 0."""
+        R = self._raw_rot.reshape(-1, 3, 3)
+        f = np.einsum("nij,nj->ni", R, self._raw_ft[:, :3])
+        t = np.einsum("nij,nj->ni", R, self._raw_ft[:, 3:])
+        weight = self.sim.model._model.body_subtreemass[self._ft_body] * self._gravity
+        out = np.empty((self._n_substeps, 6), dtype=np.float64)
+        out[:, :3] = -f - weight
+        out[:, 3:] = -t - np.cross(self._raw_arm, weight)
+        if self.force_noise_std > 0 or self.torque_noise_std > 0:
+            noise = self.rng.standard_normal(out.shape)
+            out[:, :3] += noise[:, :3] * self.force_noise_std
+            out[:, 3:] += noise[:, 3:] * self.torque_noise_std
+        return out.astype(np.float32)
+
     def step(self, action):
         """One 20 Hz control step (25 physics steps). Returns robosuite's (obs, reward, done, info)."""
         a = self.check_action(action)
         full = a if self.uses_gripper else np.append(a, self.fixed_gripper)
         self.timestep += 1
-        sim, robot, fast = self.sim, self.robots[0], self._fast_osc
-        hist = self.wrench_history
-        for i in range(self._n_substeps):
-            if self.lite_physics:
-                sim.step1()
-            else:
-                sim.forward()
-            if i == 0:
-                robot.control(full, policy_step=True)
-            else:
-                fast()
-            if self.lite_physics:
-                sim.step2()
-            else:
-                sim.step()
-            hist[i] = self._read_wrench()
+        self._simulate(full)
         self.cur_time += self.control_timestep
-        if self.force_noise_std > 0 or self.torque_noise_std > 0:
-            noise = self.rng.standard_normal(hist.shape)
-            noise[:, :3] *= self.force_noise_std
-            noise[:, 3:] *= self.torque_noise_std
-            hist += noise.astype(np.float32)
-        self._contact = bool(np.max(np.linalg.norm(hist[:, :3], axis=1)) > CONTACT_FORCE_THRESHOLD)
+        hist = self.wrench_history
+        self._contact = bool(np.max(np.einsum("ij,ij->i", hist[:, :3], hist[:, :3])) > CONTACT_FORCE_THRESHOLD**2)
         reward = float(self.reward(a))
         success = bool(self._check_success())
         failure = bool(self._check_failure())
@@ -389,20 +507,14 @@ class VTManipulationEnv(ManipulationEnv):
         return self._get_observations(), reward, self.done, info
 
     def _read_wrench(self) -> np.ndarray:
-        """External wrench on the hand in world axes at the sensor site, hand weight removed (see module doc)."""
+        """The current external wrench (world axes, hand weight removed, no noise), from the live sensors."""
         d = self.sim.data._data
         R = d.site_xmat[self._ft_site].reshape(3, 3)
-        f_site = d.sensordata[self._force_adr : self._force_adr + 3]
-        t_site = d.sensordata[self._torque_adr : self._torque_adr + 3]
-        # MuJoCo's force/torque sensors give the wrench the arm (parent) exerts on the hand (child), in the site
-        # frame. Static balance of the hand: parent wrench + weight + external wrench = 0.
-        b = self._ft_body
-        mass = self.sim.model._model.body_subtreemass[b]
-        weight = mass * self._gravity
-        arm = d.subtree_com[b] - d.site_xpos[self._ft_site]
+        weight = self.sim.model._model.body_subtreemass[self._ft_body] * self._gravity
+        arm = d.subtree_com[self._ft_body] - d.site_xpos[self._ft_site]
         out = np.empty(6)
-        out[:3] = -(R @ f_site) - weight  # what the environment exerts on the hand
-        out[3:] = -(R @ t_site) - np.cross(arm, weight)
+        out[:3] = -(R @ d.sensordata[self._force_adr : self._force_adr + 3]) - weight
+        out[3:] = -(R @ d.sensordata[self._torque_adr : self._torque_adr + 3]) - np.cross(arm, weight)
         return out
 
     def _check_failure(self) -> bool:

@@ -108,21 +108,14 @@ class VTPegInsertion(VTManipulationEnv):
         self._settle(6)
 
     def _settle(self, n):
-        """Run ``n`` control steps holding the hand still (gripper closed), with the peg's weight hold on."""
+        """Run ``n`` control steps holding the hand still with the gripper closed, then restart the controller."""
         from vt_robosuite.envs.base import _FastOSC
 
-        sim, robot = self.sim, self.robots[0]
-        fast = _FastOSC(self)
+        self._fast_osc = _FastOSC(self)
         hold = np.array([0.0, 0.0, 0.0, 1.0])
         for _ in range(n):
-            for i in range(self._n_substeps):
-                sim.step1()
-                if i == 0:
-                    robot.control(hold, policy_step=True)
-                else:
-                    fast()
-                sim.step2()
-        for c in robot.part_controllers.values():  # restart the controller at the settled pose
+            self._simulate(hold)
+        for c in self.robots[0].part_controllers.values():  # restart the controller at the settled pose
             c.update(force=True)
             c.reset_goal()
 

@@ -30,9 +30,10 @@ def _close_all() -> None:
 # Geom groups (see base.py for who lives where):
 #   0: collision geoms of the scene (not drawn), 1: visual geoms of the scene, occluders, markers,
 #   2: robot collision geoms, recoloured: the light robot drawn in observations,
-#   3: robot visual meshes (heavy; drawn only in `render()` frames for videos).
+#   3: robot visual meshes (heavy; drawn only in `render()` frames for videos),
+#   4: static scenery outside the task camera's view (drawn only in `render()` frames).
 OBS_GROUPS = (1, 2)
-VIDEO_GROUPS = (1, 3)
+VIDEO_GROUPS = (1, 3, 4)
 
 
 def _scene_option(groups) -> mujoco.MjvOption:
