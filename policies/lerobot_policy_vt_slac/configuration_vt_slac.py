@@ -105,7 +105,8 @@ class VTSlacConfig(PreTrainedConfig, SlacConfig):
         expected_image = (3, self.image_size, self.image_size)
         image_shape = tuple(next(iter(self.image_features.values())).shape)
         if image_shape != expected_image:
-            fail(f"'{self.image_key}' has shape {image_shape}, expected {expected_image} (image_size={self.image_size})")
+            fail(f"'{self.image_key}' has shape {image_shape}, expected {expected_image} for image_size={self.image_size} "
+                 f"(set --policy.image_size={image_shape[-1]} to match the camera)")
         inputs = self.input_features or {}
         if OBS_WRENCH not in inputs or tuple(inputs[OBS_WRENCH].shape) != (6,):
             fail(f"'{OBS_WRENCH}' missing or not of shape (6,)")

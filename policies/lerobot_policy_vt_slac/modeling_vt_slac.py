@@ -20,6 +20,9 @@ import torch
 from torch import Tensor, nn
 
 from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.policies.utils import log_model_loading_keys
+from lerobot.utils.device_utils import resolve_safetensors_device
+from safetensors.torch import load_file
 from lerobot.utils.constants import ACTION, REWARD
 
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
@@ -101,6 +104,14 @@ class VTSlacPolicy(PreTrainedPolicy):
 
         for pipeline in make_vt_slac_pre_post_processors(self.config):
             pipeline.save_pretrained(save_directory)
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        # safetensors' load_model rejects the module's channels_last weights too; copying via load_state_dict does not
+        state = load_file(model_file, device=resolve_safetensors_device(map_location))
+        missing, unexpected = model.load_state_dict(state, strict=strict)
+        log_model_loading_keys(missing, unexpected)
+        return model
 
     # --- acting -------------------------------------------------------------------------------------------------
     def reset(self) -> None:

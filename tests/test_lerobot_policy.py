@@ -1,0 +1,213 @@
+"""The `vt_slac` LeRobot policy: config flags and round trip, LeRobot's factories, gradients equal to the core's
+update steps, acting with a per-episode history, save / load. Small networks on synthetic data (no robosuite)."""
+
+import copy
+import json
+
+import pytest
+import torch
+
+import lerobot_policy_vt_slac  # noqa: F401  (registers vt_slac, as LeRobot's plugin loader does)
+from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+from lerobot_policy_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig, VTSlacPolicy
+from vt_slac import constants as C
+from vt_slac.config import SlacConfig
+
+IMAGE_KEY = "observation.images.taskview"
+IMAGE, K, A, S = 32, 5, 2, 3
+TINY = dict(
+    image_size=IMAGE, seq_len=S, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
+    conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4, ac_hidden_dim=16,
+    bf16_autocast=False, channels_last=False, device="cpu",
+)
+
+
+def features(action_dim: int = A, history: int = K) -> dict:
+    return dict(
+        input_features={
+            IMAGE_KEY: PolicyFeature(FeatureType.VISUAL, (3, IMAGE, IMAGE)),
+            OBS_WRENCH: PolicyFeature(FeatureType.STATE, (6,)),
+            OBS_WRENCH_HISTORY: PolicyFeature(FeatureType.STATE, (history, 6)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (action_dim,))},
+    )
+
+
+def make_policy(**overrides) -> VTSlacPolicy:
+    torch.manual_seed(0)
+    return VTSlacPolicy(VTSlacConfig(**{**TINY, **features(), **overrides}))
+
+
+def lerobot_batch(b: int = 4, pad_last: bool = False) -> dict:
+    """What lerobot-train's dataloader yields for vt_slac's delta indices (video frames as float in [0, 1])."""
+    g = torch.Generator().manual_seed(1)
+    batch = {
+        IMAGE_KEY: torch.randint(0, 256, (b, S + 1, 3, IMAGE, IMAGE), generator=g).float() / 255,
+        OBS_WRENCH: torch.randn(b, S + 1, 6, generator=g) * 20,
+        OBS_WRENCH_HISTORY: torch.randn(b, S + 1, K, 6, generator=g) * 20,
+        "action": torch.rand(b, S, A, generator=g) * 2 - 1,
+        "next.reward": torch.randn(b, S, generator=g),
+        "action_is_pad": torch.zeros(b, S, dtype=torch.bool),
+        f"{IMAGE_KEY}_is_pad": torch.zeros(b, S + 1, dtype=torch.bool),
+    }
+    if pad_last:
+        batch[f"{IMAGE_KEY}_is_pad"][-1, -1] = True
+    return batch
+
+
+def test_slac_fields_are_the_cores_and_flags_parse():
+    slac_fields = {f for f in SlacConfig.__dataclass_fields__}
+    assert slac_fields <= set(VTSlacConfig.__dataclass_fields__)  # every core hyperparameter, nothing re-listed
+    import draccus
+
+    config = draccus.parse(VTSlacConfig, args=["--encoder=poe", "--seq_len=5", "--conv_channels=[8,8,8,8]",
+                                               "--lr_actor=0.001", "--device=cpu"])
+    assert (config.encoder, config.seq_len, config.conv_channels, config.lr_actor) == ("poe", 5, (8, 8, 8, 8), 0.001)
+    assert config.slac_config() == SlacConfig(encoder="poe", seq_len=5, conv_channels=(8, 8, 8, 8), lr_actor=0.001,
+                                              channels_last=False)
+    assert config.observation_delta_indices == [0, 1, 2, 3, 4, 5]
+    assert config.action_delta_indices == config.reward_delta_indices == [0, 1, 2, 3, 4]
+    assert config.drop_n_last_frames == 5
+    with pytest.raises(ValueError, match="encoder"):  # the core's validation runs
+        VTSlacConfig(encoder="resnet", device="cpu")
+
+
+def test_config_json_round_trip(tmp_path):
+    config = VTSlacConfig(**{**TINY, **features(), "encoder": "concat", "alignment_negatives": 2})
+    config._save_pretrained(tmp_path)
+    saved = json.loads((tmp_path / "config.json").read_text())
+    assert saved["type"] == "vt_slac" and saved["encoder"] == "concat" and saved["seq_len"] == S
+    loaded = PreTrainedConfig.from_pretrained(tmp_path)
+    assert isinstance(loaded, VTSlacConfig) and loaded == config
+
+
+def test_lerobot_factories_find_policy_and_processors():
+    assert get_policy_class("vt_slac") is VTSlacPolicy
+    policy = make_policy()
+    pre, post = make_pre_post_processors(policy.config)
+    obs = {IMAGE_KEY: torch.rand(3, IMAGE, IMAGE), OBS_WRENCH: torch.randn(1, 6), OBS_WRENCH_HISTORY: torch.randn(1, K, 6)}
+    processed = pre(obs)
+    assert processed[IMAGE_KEY].shape == (1, 3, IMAGE, IMAGE)  # batch dim added, identity normalization
+    assert torch.equal(processed[OBS_WRENCH], obs[OBS_WRENCH])
+    action = post(policy.select_action(processed))
+    assert action.shape == (1, A) and action.abs().max() <= 1
+
+
+def test_validate_features_names_the_problem():
+    bad = features()
+    del bad["input_features"][OBS_WRENCH_HISTORY]
+    with pytest.raises(ValueError, match="wrench_history"):
+        VTSlacPolicy(VTSlacConfig(**{**TINY, **bad}))
+    with pytest.raises(ValueError, match="image_size=32 to match"):
+        VTSlacPolicy(VTSlacConfig(**{**TINY, **features(), "image_size": 64}))
+
+
+def _record_core_gradients(slac) -> dict[str, list[torch.Tensor]]:
+    """Wrap each core optimizer's step to record the gradient its loss left on its own parameters."""
+    recorded: dict[str, list[torch.Tensor]] = {}
+    for name, optimizer in slac.optimizers.items():
+        def step(_original=optimizer.step, _name=name, _optimizer=optimizer):
+            params = [p for g in _optimizer.param_groups for p in g["params"]]
+            recorded[_name] = [p.grad.clone() if p.grad is not None else torch.zeros_like(p) for p in params]
+            return _original()
+        optimizer.step = step
+    return recorded
+
+
+def test_forward_gives_each_group_the_gradient_of_its_own_loss():
+    # The core steps sequentially (the actor-critic losses see the stepped encoder, the actor loss the stepped
+    # critic); LeRobot takes one step for all losses. Tiny model / critic learning rates make the two comparable.
+    policy = make_policy(lr_model=1e-12, lr_critic=1e-12)
+    reference = copy.deepcopy(policy.slac)
+    recorded = _record_core_gradients(reference)
+    batch = lerobot_batch()
+    core_batch, _ = policy.core_batch(batch)
+    torch.manual_seed(7)
+    reference.update_model(core_batch)
+    reference.update_actor_critic(core_batch)
+
+    weights_before = {k: v.clone() for k, v in policy.state_dict().items()}
+    torch.manual_seed(7)
+    loss, info = policy.forward(batch)
+    assert all(torch.equal(v, policy.state_dict()[k]) for k, v in weights_before.items())  # forward changes nothing
+    expected_total = sum(info[k] for k in ("model/model_loss", "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"))
+    assert loss.item() == pytest.approx(expected_total, rel=1e-5)
+    loss.backward()
+
+    for name, optimizer in policy.slac.optimizers.items():
+        params = [p for g in optimizer.param_groups for p in g["params"]]
+        for p, expected in zip(params, recorded[name]):
+            got = p.grad if p.grad is not None else torch.zeros_like(p)
+            torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5, msg=f"{name} gradient")
+
+
+def test_optim_groups_carry_the_cores_learning_rates_and_update_moves_targets():
+    policy = make_policy(lr_model=1e-4, lr_critic=2e-4, lr_actor=3e-4, lr_alpha=4e-4)
+    groups = policy.get_optim_params()
+    assert [g["lr"] for g in groups] == [1e-4, 2e-4, 3e-4, 4e-4]
+    ids = [id(p) for g in groups for p in g["params"]]
+    trainable = {id(p) for p in policy.parameters() if p.requires_grad}
+    assert len(ids) == len(set(ids)) and set(ids) == trainable  # every trainable weight exactly once
+
+    optimizer = torch.optim.Adam(groups)
+    loss, _ = policy.forward(lerobot_batch())
+    loss.backward()
+    optimizer.step()
+    target = [p.clone() for p in policy.slac.critic_target.parameters()]
+    online = list(policy.slac.critic.parameters())
+    policy.update()
+    for before, after, o in zip(target, policy.slac.critic_target.parameters(), online):
+        torch.testing.assert_close(after, before + policy.config.tau * (o - before))
+    assert int(policy.slac.num_updates) == 1
+
+
+def test_windows_that_cross_an_episode_end_are_dropped():
+    policy = make_policy()
+    core, n = policy.core_batch(lerobot_batch(b=4, pad_last=True))
+    assert n == 3 and core[C.IMAGES].shape[0] == 3 and core[C.IMAGES].dtype == torch.uint8
+    assert core[C.REWARDS].shape == (3, S, 1) and not core[C.DONES].any()
+    with pytest.raises(ValueError, match="at least 2"):
+        policy.core_batch(lerobot_batch(b=2, pad_last=True))
+
+
+def test_select_action_keeps_and_resets_the_episode_history():
+    policy = make_policy()
+    policy.eval()
+
+    def obs(value: float) -> dict:
+        return {IMAGE_KEY: torch.full((2, 3, IMAGE, IMAGE), value), OBS_WRENCH: torch.full((2, 6), value),
+                OBS_WRENCH_HISTORY: torch.full((2, K, 6), value)}
+
+    first = policy.select_action(obs(0.2))
+    assert first.shape == (2, A)
+    policy.select_action(obs(0.6))
+    history = policy._histories[0]
+    assert history.images[-1].max() == round(0.6 * 255) and history.images[-2].max() == round(0.2 * 255)
+    torch.testing.assert_close(torch.from_numpy(history.actions[-1]), first[0])
+    policy.reset()
+    again = policy.select_action(obs(0.2))
+    torch.testing.assert_close(again, first)  # deterministic in eval mode, history restarted
+
+
+def test_save_pretrained_round_trip_is_lerobot_eval_ready(tmp_path):
+    policy = make_policy(channels_last=True)  # packed on save
+    policy.save_pretrained(tmp_path)
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"} <= names
+    loaded = VTSlacPolicy.from_pretrained(tmp_path)
+    assert set(loaded.state_dict()) == set(policy.state_dict())
+    for key, value in policy.state_dict().items():
+        assert torch.equal(loaded.state_dict()[key], value), key
+    pre, post = make_pre_post_processors(loaded.config, pretrained_path=str(tmp_path))
+    assert [type(s).__name__ for s in pre.steps][-1] == "NormalizerProcessorStep"
+
+
+def test_from_slac_wraps_a_core_module_without_copying():
+    from vt_slac.algorithm import SLAC
+
+    slac = SLAC(SlacConfig(**{k: v for k, v in TINY.items() if k != "device"}), A, K)
+    policy = VTSlacPolicy.from_slac(slac, device="cpu", **features())
+    assert policy.slac is slac and policy.config.slac_config() == slac.config
+    with pytest.raises(ValueError, match="action_dim"):
+        VTSlacPolicy.from_slac(slac, device="cpu", **features(action_dim=3))
