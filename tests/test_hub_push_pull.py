@@ -174,3 +174,26 @@ def test_local_folders_pass_through_and_nonsense_is_refused(tmp_path):
         hub.resolve_pretrained_path(tmp_path / "file.txt")
     assert hub.is_hub_repo_id("alice/vt-slac_door.v2")
     assert not any(hub.is_hub_repo_id(v) for v in ("alice", "a/b/c", "./a/b", "/abs/x", "alice/..", "../x"))
+
+
+def test_the_card_train_command_rebuilds_the_same_run_config(tmp_path):
+    import shlex
+
+    from vt_robosuite.app.run_config import build_run_config, write_run_config
+
+    overrides = ["schedule.eval_episodes=3", "slac.kl_weight=0.5", "slac.decoder_channels=[64,32,16,8]",
+                 "schedule.video=false"]
+    config = build_run_config("ToyReach-v0", "concat", 3, "cpu-quick", "cpu", 900, overrides)
+    run = tmp_path / "run"
+    write_run_config(config, run)
+    policy = run / "checkpoints" / "step_000000900" / "pretrained_model"
+    write_policy_files(policy)
+
+    words = shlex.split(hub.collect_model_card_facts(policy).train_command)
+    assert words[:2] == ["vt-slac", "train"]
+    flags = dict(zip(words[2::2], words[3::2]))  # every flag takes one value here
+    sets = [value for flag, value in zip(words[2::2], words[3::2]) if flag == "--set"]
+    assert sorted(sets) == sorted(overrides)
+    rebuilt = build_run_config(flags["--task"], flags["--encoder"], int(flags["--seed"]), flags["--preset"],
+                               flags["--device"], int(flags["--steps"]), sets)
+    assert json.loads(rebuilt.to_json()) == json.loads(config.to_json())

@@ -18,6 +18,7 @@ import contextlib
 import csv
 import json
 import re
+import shlex
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -351,6 +352,7 @@ class ModelCardFacts:
     eval_command: str | None = None
     curve_image: Path | None = None
     resolved_config: Path | None = None  # the run's full resolved config, uploaded beside the card
+    image_size: int | None = None  # camera side the policy expects (lerobot-eval needs --env.camera_size)
     sources: list[str] = field(default_factory=list)  # the files the facts came from, shown in the card
 
 
@@ -434,7 +436,8 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
                  train_command=info.get("train_command"))
     config = _read_json(policy_dir / "config.json") or {}
     take(policy_dir / "config.json", policy_type=config.get("type"),
-         encoder=_first(config.get("encoder"), (config.get("slac") or {}).get("encoder")), device=config.get("device"))
+         encoder=_first(config.get("encoder"), (config.get("slac") or {}).get("encoder")), device=config.get("device"),
+         image_size=_as_int(_first(config.get("image_size"), (config.get("slac") or {}).get("image_size"))))
     if (lerobot := _read_json(policy_dir / LEROBOT_TRAIN_CONFIG)) is not None:
         take(policy_dir / LEROBOT_TRAIN_CONFIG, dataset=(lerobot.get("dataset") or {}).get("repo_id"),
              task=(lerobot.get("env") or {}).get("task"), gradient_updates=_as_int(lerobot.get("steps")),
@@ -492,16 +495,37 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
 
 
 def _vt_train_command(run: dict) -> str | None:
-    """The `vt-slac train` flags a run.json records (any `--set` overrides are in its resolved fields)."""
+    """The `vt-slac train` command that rebuilds a run.json: its flags plus a `--set` for every schedule or SLAC
+    field that differs from what those flags alone resolve to (asked of the app's own `build_run_config`)."""
     if not all(run.get(k) not in (None, "") for k in ("task", "encoder", "seed", "preset")):
         return None
-    command = f"vt-slac train --task {run['task']} --encoder {run['encoder']} --seed {run['seed']} --preset {run['preset']}"
-    steps = (run.get("schedule") or {}).get("total_env_steps")
-    if steps:
-        command += f" --steps {steps}"
+    schedule = run.get("schedule") or {}
+    words = ["vt-slac", "train", "--task", run["task"], "--encoder", run["encoder"], "--seed", str(run["seed"]),
+             "--preset", run["preset"]]
+    if schedule.get("total_env_steps"):
+        words += ["--steps", str(schedule["total_env_steps"])]
     if run.get("device"):
-        command += f" --device {run['device']}"
-    return command
+        words += ["--device", run["device"]]
+    if run.get("wandb"):
+        words.append("--wandb")
+    try:
+        from vt_robosuite.app.run_config import build_run_config
+
+        base = json.loads(build_run_config(run["task"], run["encoder"], int(run["seed"]), run["preset"],
+                                           run.get("device") or "cpu", schedule.get("total_env_steps")).to_json())
+    except Exception:  # an older or newer run.json than this app understands: the flags alone, run.json has the rest
+        return shlex.join(words)
+    for section in ("schedule", "slac"):
+        for key, value in sorted((run.get(section) or {}).items()):
+            if key not in ("total_env_steps", "slac_overrides", "encoder") and base[section].get(key) != value:
+                words += ["--set", f"{section}.{key}={_flag_value(value)}"]
+    return shlex.join(words)
+
+
+def _flag_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return value if isinstance(value, str) else json.dumps(value, separators=(",", ":"))
 
 
 def _take_eval(facts: ModelCardFacts, source: Path, summary: dict, take) -> None:
@@ -537,7 +561,9 @@ def _duration(seconds: float | None) -> str:
     if seconds is None:
         return NOT_REPORTED
     hours, rest = divmod(int(round(seconds)), 3600)
-    return f"{hours} h {rest // 60:02d} min" if hours else f"{rest // 60} min {rest % 60:02d} s"
+    if hours:
+        return f"{hours} h {rest // 60:02d} min"
+    return f"{rest // 60} min {rest % 60:02d} s" if rest >= 60 else f"{rest} s"
 
 
 def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEFAULT_LICENSE,
@@ -589,7 +615,8 @@ def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEF
         eval_command=facts.eval_command,
         vt_eval_command=f"vt-slac eval --policy.path {repo_id} --task {task}",
         lerobot_eval_command=(f"lerobot-eval --policy.path={repo_id} --env.type=vt_robosuite --env.task={task} "
-                              "--eval.n_episodes=20 --eval.batch_size=1"),
+                              + (f"--env.camera_size={facts.image_size} " if facts.image_size else "")
+                              + "--eval.n_episodes=20 --eval.batch_size=1"),
         license=license,
         uploaded=uploaded or [],
         sources=facts.sources,
