@@ -215,7 +215,7 @@ class _Handler(BaseHTTPRequestHandler):
         host, port = self.server.server_address[:2]
         return f"http://{host}:{port}"
 
-    def _body(self) -> bytes:
+    def _read_body(self) -> bytes:
         if self.headers.get("Transfer-Encoding", "").lower() == "chunked":
             chunks, total = [], 0
             while True:
@@ -233,6 +233,9 @@ class _Handler(BaseHTTPRequestHandler):
         if length > MAX_BODY_BYTES:
             raise HubError(413, "Request body too large")
         return self.rfile.read(length) if length else b""
+
+    def _body(self) -> bytes:
+        return self._request_body
 
     def _json_body(self):
         try:
@@ -258,6 +261,14 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _dispatch(self, method: str):
         try:
+            # Read the whole body before anything can fail: an error answered with the body still unread would
+            # leave it in the keep-alive connection, to be parsed as the next request.
+            self._request_body = b""
+            try:
+                self._request_body = self._read_body()
+            except HubError:
+                self.close_connection = True  # the rest of an oversized body is never read
+                raise
             user, role = self.state.user_for(self.headers.get("Authorization"))
             with self.state.lock:
                 handled = self._route(method, user, role)

@@ -75,6 +75,8 @@ def test_push_with_a_read_token_explains_the_missing_write_role(loopback_hub, mo
     monkeypatch.setenv("HF_TOKEN", READ_TOKEN)
     code, err = push_cli(policy, f"{USER}/existing", capsys)
     assert code == 1 and "403" in err and "'write' role" in err
+    # the refused upload left the client's keep-alive connection usable: reading still works
+    assert (hub.resolve_pretrained_path(f"{USER}/existing") / "model.safetensors").is_file()
 
 
 def test_push_into_someone_elses_namespace(loopback_hub, policy, capsys):  # noqa: F811

@@ -114,7 +114,7 @@ def explain_hub_error(error: BaseException, repo_id: str, repo_type: str = "mode
     http = next((e for e in chain if isinstance(e, hf_errors.HfHubHTTPError) and e.response is not None), None)
     status = http.response.status_code if http is not None else None
     server_says = (http.response.headers.get("X-Error-Message") if http is not None else None) or ""
-    login = ("log in with `hf auth login` (or `huggingface-cli login`), or set HF_TOKEN to a token from "
+    login = ("run `hf auth login` (or `huggingface-cli login`) or set HF_TOKEN to a token from "
              "https://huggingface.co/settings/tokens")
 
     if _offline() and any(isinstance(e, (hf_errors.OfflineModeIsEnabled, hf_errors.LocalEntryNotFoundError))
@@ -143,7 +143,7 @@ def explain_hub_error(error: BaseException, repo_id: str, repo_type: str = "mode
                 "logged in already, check the repo id (USER/NAME) for typos.")
         return HubAuthError(
             f"Cannot {action} {what}: the Hub answered 401 and did not accept your token ({server_says or 'no reason given'}). "
-            f"It may be expired or revoked: {login} again. If the token is fine, check the repo id (USER/NAME).")
+            f"It may be expired or revoked: {login} with a valid one. If the token is fine, check the repo id (USER/NAME).")
     if status == 403:
         need = "write" if action == "upload" else "read"
         return HubAuthError(
@@ -159,8 +159,8 @@ def explain_hub_error(error: BaseException, repo_id: str, repo_type: str = "mode
     if status == 404 or any(isinstance(e, hf_errors.RepositoryNotFoundError) for e in chain):
         return HubNotFoundError(
             f"Cannot {action} {what}: the Hub has no such repo ({_repo_url(repo_id, repo_type)} answered 404). Check "
-            "the id (USER/NAME, case matters) and the repo type; a private repo only shows to its owner's token, so "
-            f"{login} as that user if it is yours.")
+            "the id (USER/NAME, case matters) and the repo type; a private repo shows only to its owner: if it is yours, "
+            f"{login} as its owner.")
     if status is not None:
         return HubError(f"Cannot {action} {what}: the Hub at {_endpoint()} answered {status} "
                         f"({server_says or http}). Try again later; if it persists, check https://status.huggingface.co.")
