@@ -1,0 +1,128 @@
+"""End to end on CPU, offline: `vt-slac record` writes an expert LeRobotDataset of DoorOpen-v0, `lerobot-train
+--policy.type=vt_slac` trains on it with periodic evaluation in `--env.type=vt_robosuite`, and `lerobot-eval` runs
+its last checkpoint and reports a success rate. Tiny networks (`--policy.*` flags) and short episodes keep it quick.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+TASK = "DoorOpen-v0"
+EPISODES = 2
+EPISODE_LENGTH = 10  # evaluation episodes (the expert's recorded episodes run to success, ~40 steps)
+# --policy.<field> flags: SlacConfig fields, small enough for a CPU test
+TINY_POLICY_FLAGS = [
+    "--policy.seq_len=2", "--policy.feature_dim=16", "--policy.z1_dim=4", "--policy.z2_dim=8",
+    "--policy.latent_hidden_dim=16", "--policy.decoder_channels=[8,8,8,8]", "--policy.conv_channels=[4,4,4,4]",
+    "--policy.image_feature_dim=16", "--policy.lstm_hidden_dim=4", "--policy.ac_hidden_dim=16",
+]
+
+pytestmark = pytest.mark.slow
+
+
+def _bin(name: str) -> str:
+    return str(Path(sys.executable).with_name(name))
+
+
+def _offline_env(home: Path) -> dict:
+    return {**os.environ, "HF_HUB_OFFLINE": "1", "HF_LEROBOT_HOME": str(home), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+            "WANDB_MODE": "disabled", "TQDM_DISABLE": "1"}
+
+
+def _run(command: list[str], env: dict, log: Path, timeout: int = 600) -> str:
+    result = subprocess.run(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            timeout=timeout)
+    log.write_text(result.stdout)
+    assert result.returncode == 0, f"{command[0]} failed ({result.returncode}); end of its log:\n{result.stdout[-4000:]}"
+    return result.stdout
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("lerobot_cli")
+
+
+@pytest.fixture(scope="module")
+def expert_dataset(workdir) -> Path:
+    from vt_robosuite.app.cli import main
+
+    root = workdir / "expert_door"
+    assert main(["record", "--task", TASK, "--policy", "expert", "--episodes", str(EPISODES),
+                 "--repo-id", "local/expert_door", "--root", str(root), "--no-progress"]) == 0
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(workdir, expert_dataset) -> tuple[Path, str]:
+    out = workdir / "train"
+    log = _run([_bin("lerobot-train"), "--policy.type=vt_slac", "--dataset.repo_id=local/expert_door",
+                f"--dataset.root={expert_dataset}", "--env.type=vt_robosuite", f"--env.task={TASK}",
+                f"--env.episode_length={EPISODE_LENGTH}", "--steps=2", "--batch_size=4", "--env_eval_freq=2",
+                "--save_freq=2", "--log_freq=1", "--num_workers=0", "--eval.n_episodes=1", "--eval.batch_size=1",
+                "--policy.device=cpu", "--policy.push_to_hub=false", *TINY_POLICY_FLAGS, f"--output_dir={out}"],
+               _offline_env(workdir / "home"), workdir / "lerobot-train.log")
+    return out, log
+
+
+def test_recorded_dataset_loads_with_lerobot(expert_dataset):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    import vt_robosuite
+
+    dataset = LeRobotDataset("local/expert_door", root=expert_dataset)
+    assert dataset.num_episodes == EPISODES and dataset.fps == 20
+    shapes = {key: tuple(ft["shape"]) for key, ft in dataset.features.items()}
+    assert {k: shapes[k] for k in ("observation.images.taskview", "observation.state", "observation.wrench",
+                                   "observation.wrench_history", "action", "next.reward", "next.done",
+                                   "next.terminated", "next.success")} == {
+        "observation.images.taskview": (84, 84, 3), "observation.state": (4,), "observation.wrench": (6,),
+        "observation.wrench_history": (25, 6), "action": (3,), "next.reward": (1,), "next.done": (1,),
+        "next.terminated": (1,), "next.success": (1,)}
+    assert dataset.features["observation.images.taskview"]["dtype"] == "video"
+    assert dataset.meta.video_keys == ["observation.images.taskview"]
+
+    frames = dataset.hf_dataset.with_format("numpy")
+    episode = np.asarray(frames["episode_index"]).reshape(-1)
+    done = np.asarray(frames["next.done"]).reshape(-1)
+    success = np.asarray(frames["next.success"]).reshape(-1)
+    assert len(episode) == dataset.num_frames > 2 * EPISODES
+    for e in range(EPISODES):
+        in_episode = np.flatnonzero(episode == e)
+        assert done[in_episode].tolist() == [False] * (len(in_episode) - 1) + [True]  # done exactly at the end
+        assert success[in_episode[-1]]  # the scripted expert opens the door
+    # the camera stream is the env's: the first decoded frame matches a fresh reset with the same seed
+    env = vt_robosuite.make(TASK)
+    try:
+        reset_pixels = env.reset(seed=0)[0]["pixels"]
+    finally:
+        env.close()
+    first = dataset[0]["observation.images.taskview"].permute(1, 2, 0).numpy() * 255  # (H, W, 3), lossy video
+    assert np.abs(first - reset_pixels.astype(np.float32)).mean() < 8.0
+
+
+def test_lerobot_train_runs_end_to_end(trained):
+    out, log = trained
+    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json",
+                 "train_config.json"):
+        assert (pretrained / name).is_file(), name
+    config = json.loads((pretrained / "config.json").read_text())
+    assert (config["type"], config["seq_len"], config["z2_dim"], config["decoder_channels"]) == ("vt_slac", 2, 8, [8] * 4)
+    assert "End of training" in log and "Eval policy at step 2" in log
+    assert "model/model_loss" in log and "ac/critic_loss" in log  # the core's losses, logged by lerobot-train
+    assert (out / "eval" / "videos_step_000002").is_dir()
+
+
+def test_lerobot_eval_reports_a_success_rate(trained, workdir):
+    out, _ = trained
+    eval_dir = workdir / "eval"
+    _run([_bin("lerobot-eval"), f"--policy.path={out}/checkpoints/last/pretrained_model", "--env.type=vt_robosuite",
+          f"--env.task={TASK}", f"--env.episode_length={EPISODE_LENGTH}", "--eval.n_episodes=2", "--eval.batch_size=1",
+          "--policy.device=cpu", f"--output_dir={eval_dir}"], _offline_env(workdir / "home"), workdir / "lerobot-eval.log")
+    overall = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
