@@ -197,3 +197,15 @@ def test_the_card_train_command_rebuilds_the_same_run_config(tmp_path):
     rebuilt = build_run_config(flags["--task"], flags["--encoder"], int(flags["--seed"]), flags["--preset"],
                                flags["--device"], int(flags["--steps"]), sets)
     assert json.loads(rebuilt.to_json()) == json.loads(config.to_json())
+
+
+def test_dry_run_prints_the_card_without_touching_the_network(tmp_path, monkeypatch, capsys):
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", True)  # any request would raise
+    policy = write_run(tmp_path / "runs")
+    assert cli.main(["push", "--policy.path", str(policy), "--repo-id", REPO, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"would upload to {REPO}: README.md, config.json, {hub.CURVE_IMAGE_IN_REPO}, "
+                          "model.safetensors, policy_preprocessor.json, ")
+    assert "library_name: lerobot" in out and "| Evaluation success | 65% (13/20 episodes)" in out

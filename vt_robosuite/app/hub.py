@@ -262,25 +262,33 @@ def policy_files(policy_dir: Path) -> list[Path]:
     return sorted(chosen)
 
 
-def push_policy(policy_dir: Path, repo_id: str, *, private: bool | None = None, revision: str | None = None,
-                license: str = DEFAULT_LICENSE, dataset: str | None = None) -> str:
-    """Upload a pretrained policy folder with its model card (and learning curve); returns the commit URL."""
-    policy_dir = Path(policy_dir)
+def stage_policy(policy_dir: Path, repo_id: str, staging: Path, *, license: str = DEFAULT_LICENSE,
+                 dataset: str | None = None) -> ModelCardFacts:
+    """Copy what `vt-slac push` uploads into `staging`: the policy files, the curve as learning_curve.png, the run's
+    run.json, and README.md (the model card). No network. Returns the facts the card was rendered from."""
+    policy_dir, staging = Path(policy_dir), Path(staging)
     files = policy_files(policy_dir)
     facts = collect_model_card_facts(policy_dir)
     if dataset:
         facts.dataset = dataset
+    staging.mkdir(parents=True, exist_ok=True)
+    for source in files:
+        shutil.copy2(source, staging / source.name)
+    if facts.curve_image is not None:
+        shutil.copy2(facts.curve_image, staging / CURVE_IMAGE_IN_REPO)
+    if facts.resolved_config is not None:
+        shutil.copy2(facts.resolved_config, staging / RUN_FILE)
+    uploaded = sorted([p.name for p in staging.iterdir()] + ["README.md"])
+    render_model_card(facts, repo_id, license=license, uploaded=uploaded).save(staging / "README.md")
+    return facts
+
+
+def push_policy(policy_dir: Path, repo_id: str, *, private: bool | None = None, revision: str | None = None,
+                license: str = DEFAULT_LICENSE, dataset: str | None = None) -> str:
+    """Upload a pretrained policy folder with its model card (and learning curve); returns the commit URL."""
     with tempfile.TemporaryDirectory(prefix="vt-slac-push-") as staging:
-        staging = Path(staging)
-        for source in files:
-            shutil.copy2(source, staging / source.name)
-        if facts.curve_image is not None:
-            shutil.copy2(facts.curve_image, staging / CURVE_IMAGE_IN_REPO)
-        if facts.resolved_config is not None:
-            shutil.copy2(facts.resolved_config, staging / RUN_FILE)
-        card = render_model_card(facts, repo_id, license=license, uploaded=sorted(p.name for p in staging.iterdir()))
-        card.save(staging / "README.md")
-        return upload_folder(staging, repo_id, repo_type="model", private=private, revision=revision,
+        facts = stage_policy(policy_dir, repo_id, Path(staging), license=license, dataset=dataset)
+        return upload_folder(Path(staging), repo_id, repo_type="model", private=private, revision=revision,
                              commit_message=f"Upload vt_slac policy ({facts.encoder or 'encoder ' + NOT_REPORTED}, "
                                             f"{facts.task or 'task ' + NOT_REPORTED}) with its model card")
 

@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", default=None, metavar="USER/NAME",
                         help="dataset the policy was trained on, for the card (default: what the run folder says)")
     parser.add_argument("--license", default=hub.DEFAULT_LICENSE, help="license for the card (default %(default)s)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="no network: list the files that would be uploaded and print the model card")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,10 +36,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"vt-slac push: --repo-id must look like USER/NAME, got {args.repo_id!r}", file=sys.stderr)
         return 1
     try:
+        if args.dry_run:
+            return _dry_run(args)
         url = hub.push_policy(args.policy_path, args.repo_id, private=True if args.private else None,
                               revision=args.revision, license=args.license, dataset=args.dataset)
     except (hub.HubError, FileNotFoundError) as error:
         print(f"vt-slac push: {error}", file=sys.stderr)
         return 1
     print(f"Pushed {args.policy_path} to {args.repo_id}: {url}")
+    return 0
+
+
+def _dry_run(args: argparse.Namespace) -> int:
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="vt-slac-push-") as staging:
+        hub.stage_policy(args.policy_path, args.repo_id, Path(staging), license=args.license, dataset=args.dataset)
+        names = sorted(p.name for p in Path(staging).iterdir())
+        print(f"would upload to {args.repo_id}: {', '.join(names)}\n")
+        print((Path(staging) / "README.md").read_text())
     return 0
