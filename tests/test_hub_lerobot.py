@@ -81,3 +81,25 @@ def test_lerobot_eval_takes_a_hub_id_from_the_loopback_endpoint(loopback_hub, tm
     assert "'pc_success'" in result.stdout + result.stderr and "'n_episodes': 1" in result.stdout + result.stderr
     assert loopback_hub.requests_matching("GET", rf"^/{USER}/toy/resolve/main/model\.safetensors$")
     assert list((tmp_path / "fresh_cache").glob(f"models--{USER}--toy/snapshots/*/model.safetensors"))
+
+
+def test_record_from_a_hub_policy_and_push_the_rollouts(loopback_hub, tmp_path):  # noqa: F811
+    """`vt-slac record --policy USER/NAME --push-to-hub`: the policy comes from the Hub, the dataset goes back."""
+    from huggingface_hub import DatasetCard
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot_policy_vt_slac import VTSlacPolicy
+
+    config = small_policy().config
+    config.set_default_features(action_dim=2, wrench_history_len=5)  # ToyReach-v0's defaults
+    VTSlacPolicy(config).save_pretrained(tmp_path / "pretrained_model")
+    hub.push_policy(tmp_path / "pretrained_model", f"{USER}/toy")
+    dataset_id = f"{USER}/toy-rollouts"
+    assert cli.main(["record", "--task", "ToyReach-v0", "--policy", f"{USER}/toy", "--episodes", "2",
+                     "--episode-length", "6", "--camera-size", "32", "--repo-id", dataset_id,
+                     "--root", str(tmp_path / "recorded"), "--push-to-hub", "--no-progress"]) == 0
+
+    pulled = LeRobotDataset(dataset_id, root=tmp_path / "pulled")
+    assert pulled.num_episodes == 2 and pulled.num_frames == 12 and pulled.fps == 20
+    card = DatasetCard.load(tmp_path / "pulled" / "README.md")
+    assert "ToyReach-v0" in card.data.tags
+    assert f"--policy {USER}/toy" in card.text and "| Episodes | 2 |" in card.text
