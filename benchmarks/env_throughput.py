@@ -142,10 +142,12 @@ def main() -> None:
         if task_id in out:
             print(f"{task_id} vs the original PyBullet benchmark ({pb:g} steps/s, quoted): {out[task_id] / pb:.1f}x")
     if not args.no_vector:
+        # One env again right before the vector env, so both see the same machine load.
+        single = bench_task("DoorOpen-v0", args.steps // 2)
         if all_cores is not None:
             os.sched_setaffinity(0, all_cores)  # the workers pin themselves; the parent only waits on pipes
-        single = out.get("DoorOpen-v0") or bench_task("DoorOpen-v0", args.steps)
         vec = bench_vector("DoorOpen-v0", args.steps // 2)
+        out["vector_baseline_single"] = round(single, 1)
         out["vector2_steps_per_s"] = round(vec, 1)
         out["vector2_speedup"] = round(vec / single, 2)
         print(f"AsyncVectorEnv(2) DoorOpen-v0: {vec:.1f} env steps/s = {out['vector2_speedup']:.2f}x one env", flush=True)
