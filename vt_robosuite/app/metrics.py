@@ -12,7 +12,8 @@ EVAL_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates"
                 "eval_success_rate", "eval_return_mean", "eval_return_std", "eval_score", "eval_episodes")
 TRAIN_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates", "wall_time_s",
                  "episode_return", "episode_success", "episode_length", "phase",
-                 "model_loss", "actor_loss", "critic_loss", "alpha")
+                 "model_loss", "kl", "image_nll", "reward_nll", "alignment", "contact", "critic_loss", "actor_loss",
+                 "alpha", "entropy", "q")
 
 
 class CsvLog:

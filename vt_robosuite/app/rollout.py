@@ -47,7 +47,7 @@ def make_history(slac):
     """The learning core's observation history for `slac` (last S frames, last S-1 actions)."""
     from vt_slac.algorithm import ObservationHistory
 
-    return ObservationHistory(slac.config.seq_len, slac.vt_shapes["action_dim"])
+    return ObservationHistory(slac.config.seq_len, slac.action_dim)
 
 
 def run_episode(env, seed: int | None, policy=None, record: bool = False, action_rng=None) -> Episode:

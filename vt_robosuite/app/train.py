@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override a schedule or SlacConfig field, e.g. --set eval_episodes=20 "
                              "--set slac.batch_size_sac=64 (repeatable)")
     parser.add_argument("--wandb", action="store_true", help="also log to Weights & Biases (if installed)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: all cores; use 1 when the machine is "
+                        "shared: oversubscribed OpenMP threads slow updates down by an order of magnitude)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar (for logs)")
 
 
@@ -53,7 +55,10 @@ def _run(args: argparse.Namespace) -> int:
                                              read_run_config, write_run_config)
     from vt_robosuite.app.trainer import Trainer
 
-    torch.set_num_threads(max(1, min(torch.get_num_threads(), 16)))
+    if args.threads is not None:
+        if args.threads < 1:
+            raise UsageError(f"--threads must be >= 1, got {args.threads}")
+        torch.set_num_threads(args.threads)
     if args.resume is not None:
         if args.out is not None:
             raise UsageError("--resume continues a run in its own folder; --out cannot be combined with it")

@@ -61,7 +61,7 @@ class Trainer:
         obs_space = self.env.observation_space
         action_dim = int(np.prod(self.env.action_space.shape))
         history_len = int(obs_space["wrench_history"].shape[0])
-        image_shape = tuple(obs_space["pixels"].shape)
+        height, width = obs_space["pixels"].shape[:2]
         if resume is None:
             from vt_robosuite.app.policy_io import build_slac
 
@@ -71,16 +71,17 @@ class Trainer:
             self._check_matches(resume, action_dim, history_len)
         from vt_slac.replay import SequenceReplay
 
-        self.replay = SequenceReplay(self.schedule.replay_capacity, image_shape, action_dim, history_len,
-                                     config.slac_config().seq_len)
+        # the replay's own torch generator draws the windows; its state is part of state_dict (exact resume)
+        self.replay = SequenceReplay(self.schedule.replay_capacity, (3, height, width), action_dim, history_len,
+                                     config.slac_config().seq_len, seed=config.seed)
         self.history = rollout.make_history(self.slac)
-        self.batch_sizes = _batch_sizes(self.slac.config)
         if resume is not None:
             self._restore(resume)
         self.logger = RunLogger(self.run_dir, self.counters.env_steps if resume else None, config.wandb,
                                 self.run_dir.name, json.loads(config.to_json()))
         self.actor = rollout.DeterministicActor(self.slac, deterministic=False)
         self.losses: dict = {}
+        self._episode_open = False
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         torch.backends.cudnn.benchmark = self.device.startswith("cuda")
 
@@ -104,8 +105,9 @@ class Trainer:
             diff = {k: (v, getattr(self.config.slac_config(), k)) for k, v in asdict(stored).items()
                     if v != getattr(self.config.slac_config(), k)}
             raise ckpt.CheckpointError(f"{path} does not match the run's config (checkpoint, run): {diff}")
-        if resume.slac.vt_shapes != {"action_dim": action_dim, "wrench_history_len": history_len}:
-            raise ckpt.CheckpointError(f"{path} was built for {resume.slac.vt_shapes}, the task {self.config.task} "
+        built = (resume.slac.action_dim, resume.slac.wrench_history_len)
+        if built != (action_dim, history_len):
+            raise ckpt.CheckpointError(f"{path} was built for action_dim, wrench_history_len = {built}; task {self.config.task} "
                                        f"has action_dim={action_dim}, wrench_history_len={history_len}")
         state = resume.trainer_state
         if state.get("task") != self.config.task or state.get("encoder") != self.config.encoder:
@@ -223,18 +225,20 @@ class Trainer:
         obs, _ = self.env.reset(seed=self.config.seed if first else None)
         self.replay.add_first(obs)
         self.history.reset(obs)
+        self._episode_open = True
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         return obs
 
     def _loop(self) -> None:
         s, c = self.schedule, self.counters
-        self._start_episode()
         while self.stop_signal is None:
             if self._pretraining():
                 self._pretrain()
                 continue
             if c.env_steps >= s.total_env_steps:
                 return
+            if not self._episode_open:  # reset lazily: a checkpoint between episodes must precede the reset
+                self._start_episode()
             self._env_step()
 
     def _pretrain(self) -> None:
@@ -265,29 +269,45 @@ class Trainer:
         self.replay.add(action, float(reward), bool(terminated), obs, bool(terminated or truncated))
         self.history.append(action, obs)
         if not collecting and c.env_steps % s.update_every == 0:
-            for _ in range(s.model_updates_per_round):
-                self._update_model()
-            for _ in range(s.actor_critic_updates_per_round):
-                self._update_actor_critic()
+            self._update_round()
         self._bar.update(1)
+        checkpoint_due = c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps
         if terminated or truncated:
             c.episodes += 1
             self._log_episode("collect" if collecting else "learn")
             if c.episodes % s.eval_every_episodes == 0:
                 self._evaluate()
-            self._start_episode()
-        if c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps:
+            self._episode_open = False
+            if checkpoint_due:  # before the next reset: a resume from here replays the very same run
+                self.save("periodic")
+        elif checkpoint_due:  # mid-episode: a resume starts a new episode (the cut one is not counted)
             self.save("periodic")
 
+    def _update_round(self) -> None:
+        """The configured model and actor-critic updates. Paired ones go through `SLAC.update`, which shares one
+        sampled batch (and its encoder features) between both steps when the config allows it."""
+        s, c = self.schedule, self.counters
+        paired = min(s.model_updates_per_round, s.actor_critic_updates_per_round)
+        for _ in range(paired):
+            self._record_losses(self.slac.update(self.replay))
+            c.model_updates += 1
+            c.actor_critic_updates += 1
+        for _ in range(s.model_updates_per_round - paired):
+            self._update_model()
+        for _ in range(s.actor_critic_updates_per_round - paired):
+            cfg = self.slac.config
+            windows = cfg.ac_windows_per_sequence
+            batch = self.replay.sample(cfg.ac_batch_size // windows, seq_len=cfg.seq_len + windows - 1)
+            self._record_losses(self.slac.update_actor_critic(batch))
+            c.actor_critic_updates += 1
+
     def _update_model(self) -> None:
-        batch = self._to_device(self.replay.sample(self.batch_sizes["model"]))
-        self.losses.update(_floats(self.slac.update_model(batch)))
+        self._record_losses(self.slac.update_model(self.replay.sample(self.slac.config.model_batch_size)))
         self.counters.model_updates += 1
 
-    def _update_actor_critic(self) -> None:
-        batch = self._to_device(self.replay.sample(self.batch_sizes["actor_critic"]))
-        self.losses.update(_floats(self.slac.update_actor_critic(batch)))
-        self.counters.actor_critic_updates += 1
+    def _record_losses(self, metrics: dict) -> None:
+        # "model/model_loss" -> "model_loss": the CSV columns and the progress bar use the short names
+        self.losses.update({k.rsplit("/", 1)[-1]: v for k, v in _floats(metrics).items()})
 
     def _to_device(self, batch: dict) -> dict:
         if self.device == "cpu":
@@ -393,18 +413,6 @@ class Trainer:
 
     def _print(self, message: str) -> None:
         self._bar.write(message) if self.progress else print(message, flush=True)
-
-
-def _batch_sizes(slac_config) -> dict:
-    """Model and actor-critic batch sizes from SlacConfig (SLAC uses a small sequence batch for the model)."""
-    def first(*names):
-        for name in names:
-            if hasattr(slac_config, name):
-                return int(getattr(slac_config, name))
-        raise AttributeError(f"SlacConfig has none of {names}")
-
-    return {"model": first("model_batch_size", "batch_size_latent", "batch_size"),
-            "actor_critic": first("ac_batch_size", "batch_size_sac", "batch_size")}
 
 
 def _floats(values: dict) -> dict:

@@ -1,0 +1,172 @@
+"""vt-slac train / eval / compare end to end on the numpy ToyReach task with a tiny SLAC (small budgets)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from vt_robosuite.app import checkpoint as ckpt
+from vt_robosuite.app.cli import main
+from vt_robosuite.app.metrics import read_csv
+
+# A SLAC small enough for ~20 updates/s on one core, and a schedule that reaches every phase within 300 steps:
+# 100 random steps (2 ToyReach episodes), 10 model pre-training updates, then one paired update per env step.
+TINY = [
+    "camera_size=32", "model_batch_size=4", "ac_batch_size=16", "ac_windows_per_sequence=4", "seq_len=4",
+    "feature_dim=16", "z1_dim=8", "z2_dim=16", "latent_hidden_dim=32", "image_feature_dim=32", "ac_hidden_dim=32",
+    "conv_channels=4,8,8,8", "decoder_channels=16,8,8,4", "lstm_hidden_dim=8", "tactile_feature_dim=8",
+    "initial_random_steps=100", "pretrain_model_updates=10", "update_every=1", "eval_every_episodes=2",
+    "eval_episodes=2", "baseline_episodes=2", "checkpoint_every_steps=100", "replay_capacity=1000",
+]
+SETS = [arg for item in TINY for arg in ("--set", item)]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train(*args: str) -> int:
+    return main(["train", "--task", "ToyReach-v0", "--no-progress", "--threads", "1", *args])
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """200 env steps, video off (the video has its own test below)."""
+    run_dir = tmp_path_factory.mktemp("runs") / "toy"
+    assert train("--out", str(run_dir), "--steps", "200", *SETS, "--set", "video=false") == 0
+    return run_dir
+
+
+def _counters(run_dir: Path) -> dict:
+    return json.loads((run_dir / "summary.json").read_text())["counters"]
+
+
+def test_run_folder_layout(short_run):
+    names = {p.name for p in short_run.iterdir()}
+    assert {"run.json", "metrics.csv", "train_episodes.csv", "curve.png", "baseline.json", "summary.json", "tb",
+            "checkpoints"} <= names
+    checkpoint = ckpt.find_checkpoint(short_run)
+    assert checkpoint.name == "step_000000200"
+    assert {"config.json", "model.safetensors"} <= {p.name for p in (checkpoint / "pretrained_model").iterdir()}
+    counters = _counters(short_run)
+    # 100 random steps, 10 pre-training model updates, then one model + one actor-critic update per env step
+    assert (counters["env_steps"], counters["model_updates"], counters["actor_critic_updates"]) == (200, 110, 100)
+    rows = read_csv(short_run / "metrics.csv")
+    assert [int(r["env_steps"]) for r in rows] == [100, 200]  # every 2 episodes of 50 steps
+    assert 0.0 <= float(rows[-1]["eval_success_rate"]) <= 1.0
+    assert list((short_run / "tb").iterdir())
+
+
+def test_resume_continues_the_same_run(short_run, tmp_path):
+    """Resuming 200 -> 300 gives exactly what one uninterrupted 300-step run gives (counters, config, curve)."""
+    resumed = tmp_path / "resumed"
+    shutil.copytree(short_run, resumed)
+    config_before = json.loads((resumed / "run.json").read_text())
+    assert train("--resume", str(resumed), "--steps", "300") == 0
+    straight = tmp_path / "straight"
+    assert train("--out", str(straight), "--steps", "300", *SETS, "--set", "video=false") == 0
+
+    config_after = json.loads((resumed / "run.json").read_text())
+    assert config_after["schedule"].pop("total_env_steps") == 300
+    config_before["schedule"].pop("total_env_steps")
+    assert config_after == config_before
+    counters = _counters(resumed)
+    assert (counters["env_steps"], counters["model_updates"], counters["actor_critic_updates"]) == (300, 210, 200)
+    assert counters["episodes"] == 6 and counters["sessions"] == 2
+    drop = ("wall_time_s",)
+    rows = [{k: v for k, v in r.items() if k not in drop} for r in read_csv(resumed / "metrics.csv")]
+    expected = [{k: v for k, v in r.items() if k not in drop} for r in read_csv(straight / "metrics.csv")]
+    assert rows == expected  # same evaluations at the same steps, bit for bit
+    weights = [torch.load(p / "checkpoints" / "step_000000300" / "trainer_state.pt", weights_only=False)
+               ["optimizers"]["actor"]["state"][0]["exp_avg"] for p in (resumed, straight)]
+    assert torch.equal(*weights)
+
+
+def test_resume_refuses_conflicting_flags_and_writes_nothing(short_run, capsys):
+    before = {p: p.stat().st_mtime_ns for p in short_run.rglob("*") if p.is_file()}
+    assert train("--resume", str(short_run), "--encoder", "concat") == 2
+    assert "--encoder concat (run has fusion)" in capsys.readouterr().err
+    assert {p: p.stat().st_mtime_ns for p in short_run.rglob("*") if p.is_file()} == before
+
+
+def test_truncated_checkpoint_is_refused(short_run, tmp_path, capsys):
+    broken = tmp_path / "broken"
+    shutil.copytree(short_run, broken)
+    weights = ckpt.find_checkpoint(broken) / "pretrained_model" / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:1000])
+    assert train("--resume", str(broken), "--steps", "300") == 2
+    err = capsys.readouterr().err
+    assert str(weights) in err and "truncated" in err and "1000 bytes" in err
+
+
+def test_checkpoint_of_another_encoder_is_refused(short_run, tmp_path, capsys):
+    other = tmp_path / "other"
+    shutil.copytree(short_run, other)
+    config_path = ckpt.find_checkpoint(other) / "pretrained_model" / "config.json"
+    config = json.loads(config_path.read_text())
+    config["slac"]["encoder"] = "concat"
+    config_path.write_text(json.dumps(config))
+    ckpt.write_manifest(config_path.parent.parent, {})  # a consistent manifest: only the content disagrees
+    assert train("--resume", str(other), "--steps", "300") == 2
+    err = capsys.readouterr().err
+    assert "model.safetensors does not match" in err and "'concat'" in err
+
+
+def test_eval_prints_a_success_rate_and_writes_json(short_run, tmp_path, capsys):
+    summary = tmp_path / "eval.json"
+    video = tmp_path / "episode.mp4"
+    assert main(["eval", "--policy.path", str(short_run), "--episodes", "3", "--json", str(summary),
+                 "--video", str(video)]) == 0
+    out = capsys.readouterr().out
+    assert "ToyReach-v0" in out and "success rate" in out and "95% CI" in out
+    result = json.loads(summary.read_text())
+    assert result["episodes"] == 3 and 0 <= result["success_rate"] <= 1
+    low, high = result["success_ci95"]
+    assert 0 <= low <= result["success_rate"] <= high <= 1
+    assert video.stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
+    run_dir = tmp_path / "long"
+    command = [sys.executable, "-m", "vt_robosuite.app.cli", "train", "--task", "ToyReach-v0", "--no-progress",
+               "--threads", "1", "--out", str(run_dir), "--steps", "100000", *SETS,
+               "--set", "checkpoint_every_steps=100000"]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 120
+    # wait until it is learning (past pre-training, whose end writes the first checkpoint)
+    while not (run_dir / "checkpoints" / "latest").exists() and time.monotonic() < deadline:
+        assert process.poll() is None, process.communicate()[0]
+        time.sleep(0.2)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGTERM)
+    output = process.communicate(timeout=60)[0]
+    assert process.returncode == 0, output
+    assert "stopped by SIGTERM" in output
+    loaded = ckpt.load_checkpoint(run_dir)
+    counters = loaded.trainer_state["counters"]
+    assert counters["env_steps"] > 100 and counters["pretrain_updates"] == 10
+    assert loaded.replay_state["size"] == counters["env_steps"] + counters["episodes"] + 1
+
+
+@pytest.mark.slow
+def test_compare_draws_the_grid_plot_and_table(tmp_path):
+    out = tmp_path / "grid"
+    args = ["compare", "--tasks", "ToyReach-v0", "--encoders", "fusion", "concat", "--seeds", "0", "--steps", "150",
+            "--out", str(out), "--jobs", "2", "--threads", "1", *SETS, "--set", "video=false"]
+    assert main(args) == 0
+    table = (out / "comparison.md").read_text()
+    assert "| ToyReach-v0 | fusion | 1 (1) | 150 |" in table and "| ToyReach-v0 | concat | 1 (1) | 150 |" in table
+    assert (out / "comparison.png").read_bytes()[:4] == b"\x89PNG"
+    rows = read_csv(out / "comparison.csv")
+    assert [r["encoder"] for r in rows] == ["fusion", "concat"] and all(float(r["parameters"]) > 0 for r in rows)
+    # rerunning reuses the finished runs
+    started = time.monotonic()
+    assert main(args) == 0
+    assert time.monotonic() - started < 20

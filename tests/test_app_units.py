@@ -1,0 +1,186 @@
+"""vt-slac building blocks without training: config and flags, checkpoints, statistics, figures, video, tables."""
+
+from __future__ import annotations
+
+import errno
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from vt_robosuite.app import checkpoint as ckpt
+from vt_robosuite.app.cli import main
+from vt_robosuite.app.run_config import (RunConfig, build_run_config, check_resume_flags, read_run_config,
+                                         write_run_config)
+from vt_robosuite.app.stats import wilson_interval
+from vt_robosuite.app.tasks import UsageError
+
+
+def test_wilson_interval_known_values():
+    low, high = wilson_interval(5, 10)
+    assert low == pytest.approx(0.2366, abs=1e-3) and high == pytest.approx(0.7634, abs=1e-3)
+    assert wilson_interval(0, 20)[0] == 0.0 and wilson_interval(0, 20)[1] == pytest.approx(0.1611, abs=1e-3)
+    assert wilson_interval(20, 20)[1] == 1.0
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+@pytest.mark.parametrize("flag, value, listed", [
+    ("--task", "Nope-v0", "DoorOpen-v0"), ("--encoder", "resnet", "concat"), ("--preset", "huge", "cpu-quick")])
+def test_unknown_names_list_the_valid_ones(flag, value, listed, capsys, tmp_path):
+    assert main(["train", flag, value, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert value in err and listed in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_overrides_are_typed_and_checked():
+    config = build_run_config("ToyReach-v0", "concat", 3, "cpu-quick", "cpu", steps=500,
+                              overrides=["eval_episodes=7", "slac.gamma=0.9", "conv_channels=4,8,8,8",
+                                         "video=false", "camera_size=32", "checkpoint_every_steps=1e3"])
+    assert config.schedule.total_env_steps == 500 and config.schedule.eval_episodes == 7
+    assert config.slac["gamma"] == 0.9 and config.slac["conv_channels"] == (4, 8, 8, 8)
+    assert config.schedule.video is False and config.schedule.checkpoint_every_steps == 1000
+    assert config.slac["image_size"] == 32 == config.schedule.camera_size  # the camera follows the model
+    assert config.slac["encoder"] == "concat" and config.slac_config().encoder == "concat"
+    for bad, message in [("nonsense=1", "unknown field"), ("eval_episodes=many", "expected a int"),
+                         ("eval_episodes", "key=value"), ("encoder=vtt", "--encoder"),
+                         ("eval_episodes=0", "must be positive")]:
+        with pytest.raises(UsageError, match=message):
+            build_run_config("ToyReach-v0", "fusion", 0, "cpu-quick", "cpu", overrides=[bad])
+
+
+def test_paper_preset_matches_the_original_schedule():
+    door = build_run_config("DoorOpen-v0", "fusion", 0, "paper", "cpu").schedule
+    push = build_run_config("Push-v0", "fusion", 0, "paper", "cpu").schedule
+    assert (door.initial_random_steps, door.pretrain_model_updates) == (10_000, 10_000)
+    assert (push.initial_random_steps, push.pretrain_model_updates) == (50_000, 50_000)
+    assert (door.update_every, door.model_updates_per_round, door.actor_critic_updates_per_round) == (1, 1, 1)
+    assert (door.eval_every_episodes, door.eval_episodes) == (10, 10)
+
+
+def test_run_config_roundtrip_and_resume_conflicts(tmp_path):
+    config = build_run_config("ToyReach-v0", "fusion", 1, "cpu-quick", "cpu", overrides=["eval_episodes=3"])
+    write_run_config(config, tmp_path)
+    again = read_run_config(tmp_path)
+    assert json.loads(again.to_json()) == json.loads(config.to_json())
+    assert isinstance(again.slac_config().conv_channels, tuple)
+    check_resume_flags(again, task="ToyReach-v0", encoder="fusion", seed=1, overrides=["eval_episodes=3"])
+    with pytest.raises(UsageError, match="--encoder concat.*--seed 2"):
+        check_resume_flags(again, encoder="concat", seed=2)
+    with pytest.raises(UsageError, match="changes the stored config"):
+        check_resume_flags(again, overrides=["eval_episodes=4"])
+    with pytest.raises(UsageError, match="not a vt-slac run folder"):
+        read_run_config(tmp_path / "elsewhere")
+
+
+def test_resume_of_a_folder_that_is_not_a_run(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("keep me")
+    assert main(["train", "--resume", str(tmp_path)]) == 2
+    assert "neither a run folder nor a checkpoint" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+class _Tiny(torch.nn.Module):
+    """Stands in for SLAC in the checkpoint tests (save_policy is patched to write its weights)."""
+
+    def __init__(self):
+        super().__init__()
+        self.linear = torch.nn.Linear(3, 2)
+
+
+@pytest.fixture
+def fake_policy_io(monkeypatch):
+    from safetensors.torch import save_file
+
+    def save(module, directory):
+        directory.mkdir(parents=True)
+        (directory / "config.json").write_text("{}")
+        save_file(dict(module.state_dict()), str(directory / "model.safetensors"))
+
+    monkeypatch.setattr(ckpt, "save_policy", save)
+
+
+def _save(run_dir, name, value=0.0, **kwargs):
+    module = _Tiny()
+    torch.nn.init.constant_(module.linear.weight, value)
+    state = {"counters": {"env_steps": int(value)}, "rng": np.random.get_state()}
+    return ckpt.save_checkpoint(run_dir, name, module, state, {"images": torch.zeros(4, 3)}, **kwargs)
+
+
+def test_checkpoints_are_atomic_verified_and_pruned(tmp_path, fake_policy_io):
+    for step in (1, 2, 3):
+        _save(tmp_path, ckpt.checkpoint_name(step), float(step), keep=2)
+    root = tmp_path / ckpt.CHECKPOINTS
+    assert sorted(p.name for p in root.iterdir()) == ["latest", "step_000000002", "step_000000003"]
+    latest = ckpt.find_checkpoint(tmp_path)
+    assert latest.name == "step_000000003"
+    manifest = ckpt.verify_checkpoint(latest)
+    assert set(manifest["files"]) == {"pretrained_model/config.json", "pretrained_model/model.safetensors",
+                                      "trainer_state.pt", "replay.pt"}
+    # truncate the weights: refused, naming the file and both sizes
+    weights = latest / "pretrained_model" / "model.safetensors"
+    size = weights.stat().st_size
+    with open(weights, "r+b") as handle:
+        handle.truncate(size - 10)
+    with pytest.raises(ckpt.CheckpointError, match=rf"model.safetensors is truncated.*{size - 10} bytes.*{size}"):
+        ckpt.verify_checkpoint(latest)
+    # same size, different bytes: caught by the hash
+    state_file = root / "step_000000002" / "trainer_state.pt"
+    data = bytearray(state_file.read_bytes())
+    data[-1] ^= 0xFF
+    state_file.write_bytes(bytes(data))
+    with pytest.raises(ckpt.CheckpointError, match="trainer_state.pt is corrupt"):
+        ckpt.verify_checkpoint(root / "step_000000002")
+
+
+def test_disk_full_while_saving_keeps_the_previous_checkpoint(tmp_path, fake_policy_io):
+    _save(tmp_path, ckpt.checkpoint_name(10), 10.0)
+
+    def disk_full(tmp_dir):
+        (tmp_dir / "replay.pt").write_bytes(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(ckpt.CheckpointError, match="No space left.*previous checkpoint is kept"):
+        _save(tmp_path, ckpt.checkpoint_name(20), 20.0, write_hook=disk_full)
+    root = tmp_path / ckpt.CHECKPOINTS
+    assert (root / "latest").read_text().strip() == "step_000000010"
+    assert sorted(p.name for p in root.iterdir()) == ["latest", "step_000000010"]  # no temp folder left
+    ckpt.verify_checkpoint(ckpt.find_checkpoint(tmp_path))
+
+
+def test_run_curve_and_comparison_figures(tmp_path):
+    from vt_robosuite.app.compare import markdown_table, steps_to
+    from vt_robosuite.app.plots import align_seeds, plot_comparison, plot_run_curve
+
+    rows = [{"env_steps": s, "eval_success_rate": v, "eval_return_mean": 10 * v, "eval_return_std": 1.0}
+            for s, v in ((100, 0.0), (200, 0.4), (300, 0.9))]
+    plot_run_curve(rows, {"success_rate": 0.1, "return_mean": 1.0}, tmp_path / "curve.png", "t")
+    runs = [(np.array([100, 200, 300]), np.array([0.0, 0.6, 1.0])), (np.array([100, 200]), np.array([0.0, 0.4]))]
+    grid, values = align_seeds(runs)
+    assert grid.tolist() == [100, 200] and values.mean(0).tolist() == [0.0, 0.5]
+    assert steps_to(0.5, grid, values.mean(0)) == 200 and steps_to(0.8, grid, values.mean(0)) is None
+    plot_comparison({"ToyReach-v0": {"fusion": runs, "concat": runs[:1]}}, tmp_path / "cmp.png")
+    for figure in ("curve.png", "cmp.png"):
+        assert (tmp_path / figure).read_bytes()[:4] == b"\x89PNG"
+    table = markdown_table([{"task": "T", "encoder": "fusion", "seeds": 2, "finished": 2, "env_steps": 200,
+                             "steps_to_50pct": 200.0, "steps_to_80pct": None, "final_success_mean": 0.7,
+                             "final_success_std": 0.3, "wall_s_per_1k_steps": 12.5, "parameters": 1_500_000}])
+    assert "| T | fusion | 2 (2) | 200 | 200 | not reached | 0.70 ± 0.30 | 12.5 | 1.50 M |" in table
+
+
+def test_video_draws_the_wrench_beside_the_image(tmp_path):
+    import imageio.v3 as iio
+
+    from vt_robosuite.app.video import PANEL_HEIGHT, compose_frames, write_video
+
+    frames = [np.full((32, 32, 3), 200, np.uint8) for _ in range(6)]
+    wrenches = np.linspace(-20, 20, 36, dtype=np.float32).reshape(6, 6)
+    video = compose_frames(frames, wrenches, fps=20)
+    assert video.shape[0] == 6 and video.shape[1] == PANEL_HEIGHT - PANEL_HEIGHT % 2
+    assert video.shape[2] > PANEL_HEIGHT  # camera (scaled to PANEL_HEIGHT) + the plot on its right
+    assert not np.array_equal(video[0], video[-1])  # the cursor moves
+    for name in ("ep.mp4", "ep.gif"):
+        path = write_video(video, tmp_path / name, fps=20)
+        assert path.name == name and len(iio.imread(path, index=None)) == 6

@@ -1,0 +1,224 @@
+"""`vt-slac compare`: a task x encoder x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
+mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success, final success, wall-clock per
+1k env steps, parameters.
+
+The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
+so the same command can be rerun after an interruption or with more --steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vt_robosuite.app.presets import PRESETS
+from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
+
+FIGURE = "comparison.png"
+TABLE_MD = "comparison.md"
+TABLE_CSV = "comparison.csv"
+THRESHOLDS = (0.5, 0.8)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0"])
+    parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--steps", type=int, help="env steps per run (default: the preset's)")
+    parser.add_argument("--preset", default="cpu-quick", help=f"one of {', '.join(PRESETS)}")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override applied to every run (see vt-slac train --help)")
+    parser.add_argument("--out", type=Path, help="grid folder (default runs/compare-<time>/); rerun to continue")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="runs in parallel (separate processes, threads split between them); 1 = sequential")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, help="torch threads per run (default: cores // jobs)")
+    parser.add_argument("--figure", type=Path, help=f"also copy the figure here (default only <out>/{FIGURE})")
+    parser.add_argument("--table", type=Path, help="also copy the markdown table here")
+
+
+@dataclass(frozen=True)
+class Cell:
+    task: str
+    encoder: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}-{self.encoder}-s{self.seed}"
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except UsageError as error:
+        print(f"vt-slac compare: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.preset not in PRESETS:
+        raise UsageError(f"unknown preset {args.preset!r}; valid presets: {', '.join(PRESETS)}")
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    tasks = [resolve_task(t) for t in args.tasks]
+    encoders = [resolve_encoder(e) for e in args.encoders]
+    if len(set(args.seeds)) != len(args.seeds):
+        raise UsageError(f"--seeds has duplicates: {args.seeds}")
+    out = args.out or Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    cells = [Cell(t, e, s) for t in tasks for e in encoders for s in args.seeds]
+    threads = args.threads or max(1, (os.cpu_count() or 1) // args.jobs)
+    commands = {cell: train_command(cell, out, args, threads) for cell in cells}
+    todo = [cell for cell, command in commands.items() if command is not None]
+    print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
+    failed = run_grid(todo, commands, out, args.jobs)
+    results = collect(out, cells)
+    write_outputs(results, out, tasks, encoders)
+    for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
+        if target is not None:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes((out / name).read_bytes())
+    print((out / TABLE_MD).read_text())
+    if failed:
+        print(f"{len(failed)} runs failed: {', '.join(c.name for c in failed)} (logs in {out}/logs/)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None:
+    """The `vt-slac train` command for a cell: None when done, `--resume` when started, else a fresh run."""
+    run_dir = out / cell.name
+    base = [sys.executable, "-m", "vt_robosuite.app.cli", "train", "--no-progress", "--threads", str(threads),
+            "--device", args.device]
+    steps = ["--steps", str(args.steps)] if args.steps else []
+    summary = run_dir / "summary.json"
+    if summary.is_file():
+        done = json.loads(summary.read_text())["counters"]["env_steps"]
+        stored = json.loads((run_dir / "run.json").read_text())["schedule"]["total_env_steps"]
+        if args.steps is None or args.steps <= done or stored == done == args.steps:
+            return None
+    if (run_dir / "checkpoints" / "latest").is_file():
+        return base + ["--resume", str(run_dir)] + steps
+    if run_dir.exists():  # started but died before its first checkpoint: start over
+        import shutil
+
+        shutil.rmtree(run_dir)
+    overrides = [item for o in args.overrides for item in ("--set", o)]
+    return base + ["--task", cell.task, "--encoder", cell.encoder, "--seed", str(cell.seed), "--preset",
+                   args.preset, "--out", str(run_dir)] + steps + overrides
+
+
+def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int) -> list[Cell]:
+    """Run the commands, `jobs` at a time, each logging to <out>/logs/<run>.log. Returns the failed cells."""
+    pending, running, failed = list(cells), {}, []
+    while pending or running:
+        while pending and len(running) < jobs:
+            cell = pending.pop(0)
+            (out / "logs").mkdir(exist_ok=True)
+            log = open(out / "logs" / f"{cell.name}.log", "a")
+            print(f"start {cell.name}: {' '.join(commands[cell][1:])}", flush=True)
+            running[cell] = (subprocess.Popen(commands[cell], stdout=log, stderr=subprocess.STDOUT), log)
+        for cell, (process, log) in list(running.items()):
+            if process.poll() is not None:
+                log.close()
+                del running[cell]
+                status = "done" if process.returncode == 0 else f"FAILED (exit {process.returncode})"
+                print(f"{status} {cell.name}", flush=True)
+                if process.returncode != 0:
+                    failed.append(cell)
+        time.sleep(0.5)
+    return failed
+
+
+def collect(out: Path, cells: list[Cell]) -> dict:
+    """results[cell] = {"steps", "success", "wall_per_1k", "params"} for every cell with metrics."""
+    from vt_robosuite.app.metrics import read_csv
+
+    results = {}
+    for cell in cells:
+        run_dir = out / cell.name
+        if not (run_dir / "metrics.csv").is_file():
+            continue
+        rows = read_csv(run_dir / "metrics.csv")
+        if not rows:
+            continue
+        steps = np.array([float(r["env_steps"]) for r in rows])
+        success = np.array([float(r["eval_success_rate"]) for r in rows])
+        wall = float(rows[-1]["wall_time_s"])
+        summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
+        results[cell] = {"steps": steps, "success": success, "wall_per_1k": 1000 * wall / max(1.0, steps[-1]),
+                         "params": summary.get("parameters"), "finished": bool(summary)}
+    return results
+
+
+def steps_to(threshold: float, grid: np.ndarray, mean: np.ndarray) -> float | None:
+    hit = np.nonzero(mean >= threshold)[0]
+    return float(grid[hit[0]]) if hit.size else None
+
+
+def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dict]:
+    from vt_robosuite.app.plots import align_seeds
+
+    rows = []
+    for task in tasks:
+        for encoder in encoders:
+            cells = [c for c in results if c.task == task and c.encoder == encoder]
+            if not cells:
+                continue
+            grid, values = align_seeds([(results[c]["steps"], results[c]["success"]) for c in cells])
+            mean = values.mean(0)
+            finals = np.array([results[c]["success"][-1] for c in cells])
+            row = {"task": task, "encoder": encoder, "seeds": len(cells),
+                   "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
+            for threshold in THRESHOLDS:
+                row[f"steps_to_{int(threshold * 100)}pct"] = steps_to(threshold, grid, mean)
+            row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
+                       wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
+                       parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
+            rows.append(row)
+    return rows
+
+
+def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str]) -> None:
+    from vt_robosuite.app.plots import plot_comparison
+
+    curves = {t: {e: [(results[c]["steps"], results[c]["success"]) for c in results
+                      if c.task == t and c.encoder == e] for e in encoders} for t in tasks}
+    curves = {t: {e: runs for e, runs in per.items() if runs} for t, per in curves.items()}
+    curves = {t: per for t, per in curves.items() if per}
+    if not curves:
+        raise UsageError(f"no run in {out} has evaluation results yet")
+    plot_comparison(curves, out / FIGURE)
+    rows = table_rows(results, tasks, encoders)
+    with open(out / TABLE_CSV, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / TABLE_MD).write_text(markdown_table(rows))
+
+
+def markdown_table(rows: list[dict]) -> str:
+    def steps(value):
+        return "not reached" if value is None else f"{value:,.0f}"
+
+    lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | final success "
+             "(mean ± std) | wall-clock s / 1k env steps | parameters |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
+        lines.append(f"| {r['task']} | {r['encoder']} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
+                     f"{steps(r['steps_to_50pct'])} | {steps(r['steps_to_80pct'])} | "
+                     f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | "
+                     f"{r['wall_s_per_1k_steps']:.1f} | {params} |")
+    return "\n".join(lines) + "\n\nSteps to X% are read off the seed-mean curve (evaluation points, deterministic actor).\n"

@@ -1,0 +1,123 @@
+"""`vt-slac eval`: a saved policy (run folder, checkpoint, pretrained folder or Hub id) in a vt_robosuite task."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from vt_robosuite.app.tasks import UsageError
+
+OCCLUSIONS = ("none", "low", "high")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy.path", dest="policy_path", required=True, metavar="DIR_OR_HUB_ID",
+                        help="a run folder, a checkpoint folder, a pretrained_model folder, or a Hub repo id")
+    parser.add_argument("--task", help="task name (default: the task the policy was trained on, else DoorOpen-v0)")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--occlusion", choices=OCCLUSIONS, help="camera occlusion level (default: the task's)")
+    parser.add_argument("--video", type=Path, help="also record the first episode (MP4, or GIF when named .gif)")
+    parser.add_argument("--seed", type=int, default=0, help="episode i uses env seed seed*100000 + i")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--json", type=Path, help="summary path (default eval-<task>-<occlusion>-s<seed>.json)")
+    parser.add_argument("--revision", help="Hub revision (branch, tag or commit) for a Hub id")
+
+
+def run(args: argparse.Namespace) -> int:
+    from vt_robosuite.app.checkpoint import CheckpointError
+
+    try:
+        return _run(args)
+    except (UsageError, CheckpointError) as error:
+        print(f"vt-slac eval: error: {error}", file=sys.stderr)
+        return 2
+
+
+def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Path, str | None]:
+    """(pretrained_model folder, the training task if known). Local folders are verified; Hub ids downloaded."""
+    from vt_robosuite.app import checkpoint as ckpt
+    from vt_robosuite.app.run_config import RUN_FILE, read_run_config
+
+    path = Path(path_or_id).expanduser()
+    if path.exists():
+        if (path / "config.json").is_file() and not (path / ckpt.MANIFEST).is_file():
+            run_dir = path.parent.parent.parent if path.name == ckpt.POLICY_DIR else None
+        else:
+            checkpoint = ckpt.find_checkpoint(path)
+            ckpt.verify_checkpoint(checkpoint)
+            path, run_dir = checkpoint / ckpt.POLICY_DIR, checkpoint.parent.parent
+        task = read_run_config(run_dir).task if run_dir is not None and (run_dir / RUN_FILE).is_file() else None
+        return path, task
+    if path_or_id.count("/") != 1 or path_or_id.startswith((".", "/")):
+        raise UsageError(f"--policy.path {path_or_id}: no such folder, and not a Hub id of the form owner/name")
+    return _download(path_or_id, revision), None
+
+
+def _download(repo_id: str, revision: str | None) -> Path:
+    """Hub ids go through huggingface_hub's cache (the project's Hub helper when it provides one)."""
+    try:
+        from vt_robosuite.app import hub
+    except ImportError:
+        hub = None
+    download = getattr(hub, "download_policy", None) if hub is not None else None
+    if download is not None:
+        return Path(download(repo_id, revision=revision))
+    from huggingface_hub import snapshot_download
+
+    return Path(snapshot_download(repo_id, revision=revision, allow_patterns=["*.json", "*.safetensors", "*.md"]))
+
+
+def _run(args: argparse.Namespace) -> int:
+    import torch
+
+    from vt_robosuite.app import rollout
+    from vt_robosuite.app.policy_io import load_pretrained_policy
+    from vt_robosuite.app.tasks import make_env, resolve_task
+    from vt_robosuite.app.video import compose_frames, write_video
+
+    if args.episodes < 1:
+        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    policy_dir, trained_task = resolve_policy_dir(args.policy_path, args.revision)
+    task = resolve_task(args.task or trained_task or "DoorOpen-v0")
+    slac = load_pretrained_policy(policy_dir, args.device)
+    slac.eval()
+    torch.set_grad_enabled(False)
+    camera = int(slac.config.image_size)
+    env = make_env(task, train=False, camera_size=camera, occlusion=args.occlusion)
+    action_dim = int(env.action_space.shape[0])
+    if slac.action_dim != action_dim:
+        raise UsageError(f"the policy in {policy_dir} acts in {slac.action_dim} dimensions, "
+                         f"task {task} needs {action_dim}")
+    actor = rollout.DeterministicActor(slac)
+    base_seed = args.seed * 100_000
+    episodes = []
+    try:
+        if args.video is not None:
+            video_env = make_env(task, train=False, camera_size=camera, occlusion=args.occlusion, render=True)
+            try:
+                first = rollout.run_episode(video_env, base_seed, actor, record=True)
+            finally:
+                video_env.close()
+            fps = float(video_env.metadata.get("render_fps", 20))
+            captions = [f"{task} {slac.config.encoder} step {i}" for i in range(len(first.frames))]
+            written = write_video(compose_frames(first.frames, first.wrenches, fps, captions), args.video, fps)
+            print(f"video: {written}")
+            episodes.append(first)
+        for i in range(len(episodes), args.episodes):
+            episodes.append(rollout.run_episode(env, base_seed + i, actor))
+    finally:
+        env.close()
+    summary = rollout.summarize(episodes)
+    low, high = summary.success_ci95
+    result = {"policy": str(args.policy_path), "policy_dir": str(policy_dir), "task": task,
+              "encoder": slac.config.encoder, "occlusion": args.occlusion or "default", "seed": args.seed,
+              **summary.as_dict()}
+    out = args.json or Path(f"eval-{task}-{args.occlusion or 'default'}-s{args.seed}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"{task} ({slac.config.encoder}, occlusion {result['occlusion']}): success rate "
+          f"{summary.success_rate:.3f} ({summary.successes}/{summary.episodes}), 95% CI [{low:.3f}, {high:.3f}]; "
+          f"mean return {summary.return_mean:.2f} ± {summary.return_std:.2f}; summary {out}")
+    return 0
