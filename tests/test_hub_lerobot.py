@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import pytest
 import torch
 from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
@@ -81,6 +84,13 @@ def test_lerobot_eval_takes_a_hub_id_from_the_loopback_endpoint(loopback_hub, tm
     assert "'pc_success'" in result.stdout + result.stderr and "'n_episodes': 1" in result.stdout + result.stderr
     assert loopback_hub.requests_matching("GET", rf"^/{USER}/toy/resolve/main/model\.safetensors$")
     assert list((tmp_path / "fresh_cache").glob(f"models--{USER}--toy/snapshots/*/model.safetensors"))
+
+    # lerobot-eval's eval_info.json next to config.json becomes the card's evaluation
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    shutil.copy(tmp_path / "eval" / "eval_info.json", tmp_path / "pretrained_model")
+    facts = hub.collect_model_card_facts(tmp_path / "pretrained_model")
+    assert facts.eval_episodes == 1 and facts.eval_success_rate == info["overall"]["pc_success"] / 100
+    assert facts.eval_successes == sum(info["per_task"][0]["metrics"]["successes"]) and facts.eval_ci95 is not None
 
 
 def test_record_from_a_hub_policy_and_push_the_rollouts(loopback_hub, tmp_path):  # noqa: F811

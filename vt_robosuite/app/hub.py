@@ -42,7 +42,7 @@ CURVE_IMAGE_IN_REPO = "learning_curve.png"
 
 # Where the card's numbers come from (see docs/hub.md). Files next to config.json win over the run folder's.
 TRAIN_INFO_FILE = "train_info.json"
-EVAL_SUMMARY_FILES = ("eval_summary.json", "eval.json")
+EVAL_SUMMARY_FILES = ("eval_summary.json", "eval.json", "eval_info.json")  # the last: what lerobot-eval writes
 CURVE_FILES = ("curve.png", "learning_curve.png")
 RUN_FILE = "run.json"  # vt-slac train's resolved config
 RUN_SUMMARY_FILE = "summary.json"  # vt-slac train's end-of-run summary (counters, final_eval)
@@ -488,7 +488,8 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
                         "successes": round(rate * episodes) if rate is not None and episodes else None})
 
     for folder in folders:
-        found = next(((folder / n, d) for n in EVAL_SUMMARY_FILES if (d := _read_json(folder / n)) is not None), None)
+        found = next(((folder / n, _eval_summary(d)) for n in EVAL_SUMMARY_FILES
+                      if (d := _read_json(folder / n)) is not None), None)
         if found is not None:
             _take_eval(facts, *found, take)
             break
@@ -534,6 +535,18 @@ def _flag_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     return value if isinstance(value, str) else json.dumps(value, separators=(",", ":"))
+
+
+def _eval_summary(data: dict) -> dict:
+    """An evaluation summary in the card's terms; lerobot-eval's `eval_info.json` gives `overall.pc_success` (a
+    percentage) and `overall.n_episodes`, and the per-episode `successes` under `per_task`."""
+    overall = data.get("overall")
+    if not isinstance(overall, dict) or "pc_success" not in overall:
+        return data
+    per_episode = [s for task in data.get("per_task") or [] for s in (task.get("metrics") or {}).get("successes", [])]
+    episodes = _as_int(overall.get("n_episodes")) or len(per_episode) or None
+    successes = sum(bool(s) for s in per_episode) if per_episode and len(per_episode) == episodes else None
+    return {"episodes": episodes, "successes": successes, "success_rate": _as_float(overall["pc_success"]) / 100}
 
 
 def _take_eval(facts: ModelCardFacts, source: Path, summary: dict, take) -> None:
