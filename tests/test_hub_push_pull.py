@@ -209,3 +209,17 @@ def test_dry_run_prints_the_card_without_touching_the_network(tmp_path, monkeypa
     assert out.startswith(f"would upload to {REPO}: README.md, config.json, {hub.CURVE_IMAGE_IN_REPO}, "
                           "model.safetensors, policy_preprocessor.json, ")
     assert "library_name: lerobot" in out and "| Evaluation success | 65% (13/20 episodes)" in out
+
+
+def test_a_vt_slac_eval_summary_next_to_the_checkpoint_wins(tmp_path):
+    policy = write_run(tmp_path / "runs")
+    # what `vt-slac eval --policy.path <policy> --episodes 50 --occlusion high --json <policy>/eval_summary.json` writes
+    (policy / "eval_summary.json").write_text(json.dumps({
+        "policy": str(policy), "policy_dir": str(policy), "task": "DoorOpen-v0", "encoder": "fusion",
+        "occlusion": "high", "seed": 1, "episodes": 50, "successes": 41, "success_rate": 0.82,
+        "success_ci95": [0.6920, 0.9023], "return_mean": 1.0, "return_std": 0.5, "score": 20.5, "returns": []}))
+    facts = hub.collect_model_card_facts(policy)
+    assert (facts.eval_episodes, facts.eval_successes, facts.eval_ci95) == (50, 41, (0.692, 0.9023))
+    text = hub.render_model_card(facts, REPO).text
+    assert "82% (41/50 episodes), 95% interval 69% to 90%" in text
+    assert f"vt-slac eval --policy.path {REPO} --task DoorOpen-v0 --episodes 50 --seed 1 --occlusion high" in text

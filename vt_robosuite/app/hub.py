@@ -358,6 +358,7 @@ class ModelCardFacts:
     eval_success_rate: float | None = None
     eval_ci95: tuple[float, float] | None = None
     eval_command: str | None = None
+    eval_flags: str | None = None  # `vt-slac eval` flags of the reported evaluation, rendered with the repo id
     curve_image: Path | None = None
     resolved_config: Path | None = None  # the run's full resolved config, uploaded beside the card
     image_size: int | None = None  # camera side the policy expects (lerobot-eval needs --env.camera_size)
@@ -565,7 +566,19 @@ def _take_eval(facts: ModelCardFacts, source: Path, summary: dict, take) -> None
     else:
         interval = None
     take(source, task=summary.get("task"), eval_episodes=episodes, eval_successes=successes,
-         eval_success_rate=rate, eval_ci95=interval, eval_command=summary.get("command"))
+         eval_success_rate=rate, eval_ci95=interval, eval_command=summary.get("command"),
+         eval_flags=_vt_eval_flags(summary))
+
+
+def _vt_eval_flags(summary: dict) -> str | None:
+    """The `vt-slac eval` flags that produced a `vt-slac eval --json` summary (it records task, episodes, seed and
+    occlusion); the card puts them after `--policy.path <repo id>`."""
+    if not all(summary.get(k) not in (None, "") for k in ("policy", "task", "episodes", "seed")):
+        return None
+    words = ["--task", str(summary["task"]), "--episodes", str(summary["episodes"]), "--seed", str(summary["seed"])]
+    if summary.get("occlusion") not in (None, "", "default"):
+        words += ["--occlusion", str(summary["occlusion"])]
+    return shlex.join(words)
 
 
 def _wilson(successes: int, trials: int) -> tuple[float, float]:
@@ -633,7 +646,8 @@ def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEF
         curve_image=CURVE_IMAGE_IN_REPO if facts.curve_image is not None else None,
         train_command=facts.train_command,
         resolved_config=RUN_FILE if facts.resolved_config is not None else None,
-        eval_command=facts.eval_command,
+        eval_command=facts.eval_command or (f"vt-slac eval --policy.path {repo_id} {facts.eval_flags}"
+                                            if facts.eval_flags else None),
         vt_eval_command=f"vt-slac eval --policy.path {repo_id} --task {task}",
         lerobot_eval_command=(f"lerobot-eval --policy.path={repo_id} --env.type=vt_robosuite --env.task={task} "
                               + (f"--env.camera_size={facts.image_size} " if facts.image_size else "")
