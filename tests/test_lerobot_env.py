@@ -14,7 +14,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
-from vt_robosuite.lerobot_env import IMAGE_KEY, VTRobosuiteEnv
+from vt_robosuite.lerobot_env import IMAGE_KEY, VTRobosuiteEnv, policy_features_for
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,
@@ -45,6 +45,8 @@ def test_door_open_features():
     shapes = {key: feature.shape for key, feature in config.policy_features().items()}
     assert shapes == {"action": (3,), IMAGE_KEY: (3, 84, 84), "observation.state": (4,),
                       "observation.wrench": (6,), "observation.wrench_history": (25, 6)}
+    # what checkpoints trained outside LeRobot declare, from the shapes alone
+    assert policy_features_for(84, 25, 3) == config.policy_features()
 
 
 def test_lerobot_eval_loop_runs_vt_slac_in_the_task(tmp_path):

@@ -211,3 +211,7 @@ def test_from_slac_wraps_a_core_module_without_copying():
     assert policy.slac is slac and policy.config.slac_config() == slac.config
     with pytest.raises(ValueError, match="action_dim"):
         VTSlacPolicy.from_slac(slac, device="cpu", **features(action_dim=3))
+    # without features: those of the vt_robosuite tasks for the module's shapes
+    default = VTSlacPolicy.from_slac(slac)
+    assert default.config.image_key == IMAGE_KEY and default.config.device == "cpu"
+    assert default.config.wrench_history_len == K and default.config.action_dim == A

@@ -44,6 +44,19 @@ OBSERVATION_FEATURES: dict[str, tuple[str, FeatureType]] = {
 }
 
 
+def policy_features_for(image_size: int, wrench_history_len: int, action_dim: int) -> dict[str, PolicyFeature]:
+    """The LeRobot features of a vt_robosuite task from its shapes alone, without building the env: what a policy
+    trained outside LeRobot (`vt-slac train`) declares so that `lerobot-eval --env.type=vt_robosuite` accepts it.
+    Equals `VTRobosuiteEnv(task=...).policy_features()` for a task of these shapes (tests/test_lerobot_env.py)."""
+    return {
+        ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim,)),
+        IMAGE_KEY: PolicyFeature(type=FeatureType.VISUAL, shape=(3, image_size, image_size)),
+        OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(4,)),
+        f"{OBS_STR}.wrench": PolicyFeature(type=FeatureType.STATE, shape=(6,)),
+        f"{OBS_STR}.wrench_history": PolicyFeature(type=FeatureType.STATE, shape=(wrench_history_len, 6)),
+    }
+
+
 @cache
 def _task_shapes(gym_id: str, kwargs: tuple[tuple[str, object], ...]) -> tuple[dict[str, tuple[int, ...]], int]:
     """(observation shapes by env key, action dim) of a task, read from a throwaway instance."""
@@ -129,4 +142,4 @@ class VTRobosuiteEnv(EnvConfig):
         return features
 
 
-__all__ = ["CAMERA", "CONTROL_FPS", "IMAGE_KEY", "OBSERVATION_FEATURES", "VTRobosuiteEnv"]
+__all__ = ["CAMERA", "CONTROL_FPS", "IMAGE_KEY", "OBSERVATION_FEATURES", "VTRobosuiteEnv", "policy_features_for"]

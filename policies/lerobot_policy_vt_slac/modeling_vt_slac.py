@@ -65,32 +65,40 @@ class VTSlacPolicy(PreTrainedPolicy):
     config_class = VTSlacConfig
     name = "vt_slac"
 
-    def __init__(self, config: VTSlacConfig, **kwargs):
-        # make_policy passes dataset_stats / dataset_meta: SLAC needs neither (identity normalization)
+    def __init__(self, config: VTSlacConfig, slac: SLAC | None = None, **kwargs):
+        """`slac`: an existing core module to hold instead of building a fresh one (see `from_slac`).
+        make_policy also passes dataset_stats / dataset_meta: SLAC needs neither (identity normalization)."""
         super().__init__(config)
         config.validate_features()
         self.config: VTSlacConfig = config
-        self.slac = SLAC(config.slac_config(), config.action_dim, config.wrench_history_len)
+        self.slac = slac if slac is not None else SLAC(config.slac_config(), config.action_dim, config.wrench_history_len)
         self.reset()
 
     @classmethod
-    def from_slac(cls, slac: SLAC, input_features: dict, output_features: dict, **policy_fields) -> "VTSlacPolicy":
+    def from_slac(cls, slac: SLAC, input_features: dict | None = None, output_features: dict | None = None,
+                  **policy_fields) -> "VTSlacPolicy":
         """Wrap an existing core module (e.g. the one `vt-slac train` trains) without copying its weights.
 
-        `input_features` / `output_features`: LeRobot features, e.g. from `vt_robosuite.lerobot_env`'s
-        `VTRobosuiteEnv(task=...).policy_features()`, so the checkpoint runs in `lerobot-eval` as it is.
+        Features default to those of the vt_robosuite tasks for the module's shapes
+        (`vt_robosuite.lerobot_env.policy_features_for`), so `VTSlacPolicy.from_slac(slac).save_pretrained(dir)`
+        writes a checkpoint that `lerobot-eval --env.type=vt_robosuite` and `VTSlacPolicy.from_pretrained` load.
         """
+        if input_features is None or output_features is None:
+            from vt_robosuite.lerobot_env import policy_features_for
+
+            features = policy_features_for(slac.config.image_size, slac.wrench_history_len, slac.action_dim)
+            input_features = {k: v for k, v in features.items() if k != ACTION} if input_features is None else input_features
+            output_features = {ACTION: features[ACTION]} if output_features is None else output_features
+        policy_fields.setdefault("device", slac.device.type)
         config = VTSlacConfig.from_slac_config(
             slac.config, input_features=input_features, output_features=output_features, **policy_fields
         )
-        policy = cls(config)
         if (slac.action_dim, slac.wrench_history_len) != (config.action_dim, config.wrench_history_len):
             raise ValueError(
                 f"slac was built for action_dim={slac.action_dim}, wrench_history_len={slac.wrench_history_len}; "
                 f"the features say action_dim={config.action_dim}, wrench_history_len={config.wrench_history_len}"
             )
-        policy.slac = slac
-        return policy
+        return cls(config, slac=slac)  # the caller's module itself: no second set of weights is built
 
     # --- saving: a checkpoint is complete on its own ------------------------------------------------------------
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
