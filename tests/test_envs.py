@@ -353,6 +353,7 @@ def test_fast_controller_matches_robosuite():
             task.sim.step1()
             robot.control(np.append(rng.uniform(-1, 1, 3), 1.0), policy_step=True)  # robosuite's own path
             reference = np.array(task.sim.data.ctrl[fast.act])
+            fast.prepare()
             np.testing.assert_allclose(fast.torques(), reference, rtol=1e-9, atol=1e-9)
             task.sim.step2()
     finally:

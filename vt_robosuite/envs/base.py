@@ -7,8 +7,8 @@
   (``gripper0_right_force_ee`` / ``gripper0_right_torque_ee``, site ``gripper0_right_ft_frame``) after every
   ``sim.step``, giving ``wrench_history`` (K = 25, 6) and ``wrench`` (its last row).
   *Frame and sign:* the wrench is the one the environment exerts on the hand (fingers included), at the sensor site,
-  in **world axes** (x forward, y left, z up), with the static weight of the hand and fingers removed: at rest and
-  in free motion it reads ~0 (plus inertial terms during accelerations, < 3 N with this controller); pressing the
+  in **world axes** (x forward, y left, z up), with the static weight of the hand and fingers removed: at rest it
+  reads ~0; in free motion only inertial terms show (up to ~10 N for abrupt full-speed reversals); pressing the
   fingers down onto the table gives Fz > 0. A held object's weight shows up, as on a real gravity-compensated
   sensor. Gaussian noise (``force_noise_std`` N, ``torque_noise_std`` N m, default 0.5 and 0.02, as the benchmark's
   "noisy touch") is added to every sample, drawn from the seeded episode generator.
@@ -42,7 +42,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.control_utils import nullspace_torques, opspace_matrices, orientation_error
 
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
-from vt_robosuite.envs.rendering import OBS_GROUPS, VIDEO_GROUPS, FastCamera
+from vt_robosuite.envs.rendering import HIDDEN_GROUP, OBS_GROUPS, VIDEO_GROUPS, FastCamera
 
 try:  # robosuite's jitted control utilities warn about non-contiguous inputs from its own controller
     from numba.core.errors import NumbaPerformanceWarning
@@ -84,17 +84,26 @@ def lookat_quat(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return quat
 
 
-def _osc_torques(jacp, jacr, M, qvel, qpos, bias, lo, hi, ref_pos, ref_ori, origin_pos, origin_ori, goal_pos,
-                 goal_ori, kp, kd, initial_joint, i0, i1):
-    """robosuite OSC (uncoupled position/orientation, fixed impedance) torques for the dofs ``i0:i1``."""
+def _osc_torques(jacp, jacr, M, qvel, qpos, bias, ref_pos, ref_ori, P, i0, i1):
+    """robosuite OSC (uncoupled position/orientation, fixed impedance) torques for the dofs ``i0:i1``.
+
+    ``P`` packs what is constant within a control step: desired world position (3), desired world orientation (9,
+    row-major), kp (6), kd (6), nullspace posture (n), torque limits low (n) and high (n)."""
+    n = i1 - i0
+    desired_pos = P[0:3]
+    desired_ori = np.ascontiguousarray(P[3:12]).reshape(3, 3)
+    kp = P[12:18]
+    kd = P[18:24]
+    initial_joint = np.ascontiguousarray(P[24 : 24 + n])
+    lo = P[24 + n : 24 + 2 * n]
+    hi = P[24 + 2 * n : 24 + 3 * n]
     J_pos = np.ascontiguousarray(jacp[:, i0:i1])
     J_ori = np.ascontiguousarray(jacr[:, i0:i1])
     J_full = np.vstack((J_pos, J_ori))
     mass = np.ascontiguousarray(M[i0:i1, i0:i1])
     ref_pos_vel = jacp @ qvel
     ref_ori_vel = jacr @ qvel
-    desired_pos = origin_pos + np.dot(origin_ori, goal_pos)
-    ori_error = orientation_error(np.dot(origin_ori, goal_ori), ref_ori)
+    ori_error = orientation_error(desired_ori, np.ascontiguousarray(ref_ori).reshape(3, 3))
     desired_force = (desired_pos - ref_pos) * kp[0:3] + (-ref_pos_vel) * kd[0:3]
     desired_torque = ori_error * kp[3:6] + (-ref_ori_vel) * kd[3:6]
     _, lambda_pos, lambda_ori, nullspace = opspace_matrices(mass, J_full, J_pos, J_ori)
@@ -117,7 +126,7 @@ except ImportError:  # pragma: no cover
 class _FastOSC:
     """robosuite's OSC_POSITION ``run_controller`` (fixed base, fixed impedance, no interpolator), minus overhead:
     the same control law (robosuite's ``opspace_matrices``/``orientation_error``/``nullspace_torques``, its gains,
-    goal and nullspace posture) compiled into one function."""
+    goal and nullspace posture) compiled into one function. Call ``prepare()`` after each goal change."""
 
     def __init__(self, env: "VTManipulationEnv", jit: bool = True):
         robot = env.robots[0]
@@ -138,23 +147,34 @@ class _FastOSC:
         self.lo = np.ascontiguousarray(env.sim.model.actuator_ctrlrange[self.act, 0])
         self.hi = np.ascontiguousarray(env.sim.model.actuator_ctrlrange[self.act, 1])
         self.fn = _osc_torques_jit if jit else _osc_torques
+        n = self.i1 - self.i0
+        self.P = np.zeros(24 + 3 * n)
         # The robot base is welded to the world: the base-centre velocity robosuite subtracts is identically zero.
         base_site = env.sim.model.site_name2id(f"{c.naming_prefix}{c.part_name}_center")
         jp = np.zeros((3, nv))
         mujoco.mj_jacSite(self.m, self.d, jp, None, base_site)
         assert not jp.any(), "fast OSC assumes a fixed robot base"
+        self.prepare()
+
+    def prepare(self) -> None:
+        """Pack the controller's current goal, gains and posture (constant until the next ``set_goal``)."""
+        c, P, n = self.ctrl, self.P, self.i1 - self.i0
+        origin_ori = np.asarray(c.origin_ori, dtype=np.float64)
+        P[0:3] = np.asarray(c.origin_pos, dtype=np.float64) + origin_ori @ np.asarray(c.goal_pos, dtype=np.float64)
+        P[3:12] = (origin_ori @ np.asarray(c.goal_ori, dtype=np.float64)).reshape(-1)
+        P[12:18] = c.kp
+        P[18:24] = c.kd
+        P[24 : 24 + n] = c.initial_joint
+        P[24 + n : 24 + 2 * n] = self.lo
+        P[24 + 2 * n :] = self.hi
 
     def torques(self) -> np.ndarray:
-        c, m, d = self.ctrl, self.m, self.d
+        m, d = self.m, self.d
         mujoco.mj_jacSite(m, d, self.jacp, self.jacr, self.site)
         mujoco.mj_fullM(m, self.M, d.qM)
         return self.fn(
-            self.jacp, self.jacr, self.M, d.qvel, d.qpos, d.qfrc_bias, self.lo, self.hi,
-            d.site_xpos[self.site], d.site_xmat[self.site].reshape(3, 3),
-            np.asarray(c.origin_pos, dtype=np.float64), np.ascontiguousarray(c.origin_ori, dtype=np.float64),
-            np.asarray(c.goal_pos, dtype=np.float64), np.ascontiguousarray(c.goal_ori, dtype=np.float64),
-            np.asarray(c.kp, dtype=np.float64), np.asarray(c.kd, dtype=np.float64),
-            np.asarray(c.initial_joint, dtype=np.float64), self.i0, self.i1,
+            self.jacp, self.jacr, self.M, d.qvel, d.qpos, d.qfrc_bias, d.site_xpos[self.site], d.site_xmat[self.site],
+            self.P, self.i0, self.i1,
         )
 
     def __call__(self) -> None:
@@ -284,6 +304,13 @@ class VTManipulationEnv(ManipulationEnv):
                 m.geom_contype[g] = 2
             if m.geom_conaffinity[g] != 0:
                 m.geom_conaffinity[g] = 1
+        # robosuite's eef-target markers (mocap bodies, visual only) and anything else left in group 2: never drawn.
+        for g in range(m.ngeom):
+            if m.geom_group[g] == ROBOT_PROXY_GROUP and int(m.geom_bodyid[g]) not in robot_bodies:
+                m.geom_group[g] = HIDDEN_GROUP
+        self._robot_proxy_geoms = np.array(
+            [g for g in range(m.ngeom) if m.geom_group[g] == ROBOT_PROXY_GROUP], dtype=np.int64
+        )
         # Joint-axis markers etc. are sites (not drawn). Robot links 7/hand are dark on a real Panda.
         for g in range(m.ngeom):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
@@ -437,6 +464,7 @@ class VTManipulationEnv(ManipulationEnv):
         cc.set_goal(full_action)
         for part, c in cc.part_controllers.items():
             if part == self._fast_osc.arm:
+                self._fast_osc.prepare()
                 self._fast_osc()
                 c.new_update = True
             else:
@@ -535,7 +563,8 @@ class VTManipulationEnv(ManipulationEnv):
     def _get_observations(self, force_update=False):
         if self._camera is None:
             self._camera = FastCamera(
-                self.sim.model._model, self.sim.data._data, TASK_CAMERA, self.camera_size, self.camera_size, OBS_GROUPS
+                self.sim.model._model, self.sim.data._data, TASK_CAMERA, self.camera_size, self.camera_size, OBS_GROUPS,
+                cull=self._robot_proxy_geoms,
             )
         hist = self.wrench_history if self.wrench_history is not None else np.zeros((self._n_substeps, 6), np.float32)
         return OrderedDict(

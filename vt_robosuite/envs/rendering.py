@@ -32,6 +32,7 @@ def _close_all() -> None:
 #   2: robot collision geoms, recoloured: the light robot drawn in observations,
 #   3: robot visual meshes (heavy; drawn only in `render()` frames for videos),
 #   4: static scenery outside the task camera's view (drawn only in `render()` frames).
+HIDDEN_GROUP = 5  # never drawn
 OBS_GROUPS = (1, 2)
 VIDEO_GROUPS = (1, 3, 4)
 
@@ -57,7 +58,10 @@ class FastCamera:
         shadows: draw shadows (off for observations).
     """
 
-    def __init__(self, model, data, camera: str, height: int, width: int, groups=OBS_GROUPS, msaa: int = 0, shadows=False):
+    def __init__(
+        self, model, data, camera: str, height: int, width: int, groups=OBS_GROUPS, msaa: int = 0, shadows=False,
+        cull=None,
+    ):
         self.model, self.data = model, data
         self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         if self.camera_id < 0:
@@ -78,6 +82,11 @@ class FastCamera:
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
         self._out = np.empty((int(height), int(width), 3), dtype=np.uint8)
+        # Geoms (moving ones) to frustum-cull at every frame: those whose bounding sphere is outside the view are
+        # left out of the scene (each draw call costs on a software renderer, visible or not).
+        self._cull = None if cull is None or len(cull) == 0 else np.asarray(cull, dtype=np.int64)
+        t = np.tan(np.deg2rad(model.cam_fovy[self.camera_id]) / 2)
+        self._tan, self._norm = t, np.sqrt(1 + t * t)
         _LIVE.add(self)
         if not _EXIT_HOOK:
             # Registered after MuJoCo's EGL module registered its own exit hook (which terminates the display), so
@@ -85,9 +94,27 @@ class FastCamera:
             atexit.register(_close_all)
             _EXIT_HOOK.append(True)
 
+    def _outside(self, ids) -> np.ndarray:
+        d, m = self.data, self.model
+        v = (d.geom_xpos[ids] - d.cam_xpos[self.camera_id]) @ d.cam_xmat[self.camera_id].reshape(3, 3)
+        r = m.geom_rbound[ids] * self._norm
+        depth = -v[:, 2]
+        lim = self._tan * depth + r
+        return (depth < -m.geom_rbound[ids]) | (np.abs(v[:, 0]) > lim) | (np.abs(v[:, 1]) > lim)
+
     def render(self) -> np.ndarray:
         r = self.renderer
-        r.update_scene(self.data, camera=self.camera_id, scene_option=self.option)
+        if self._cull is None:
+            r.update_scene(self.data, camera=self.camera_id, scene_option=self.option)
+        else:
+            groups = self.model.geom_group
+            hidden = self._cull[self._outside(self._cull)]
+            saved = groups[hidden].copy()
+            groups[hidden] = HIDDEN_GROUP
+            try:
+                r.update_scene(self.data, camera=self.camera_id, scene_option=self.option)
+            finally:
+                groups[hidden] = saved
         return r.render(out=self._out).copy()
 
     def close(self) -> None:
