@@ -234,10 +234,7 @@ class SLAC(nn.Module):
                  + cfg.alignment_loss_weight * losses["alignment"] + cfg.contact_loss_weight * losses["contact"])
         losses["model_loss"] = total
         check_finite(losses, int(self.num_updates))
-        optimizer = self.optimizers["model"]
-        optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        optimizer.step()
+        self._step("model", total)
 
         metrics = {f"model/{k}": float(v.detach()) for k, v in losses.items()}
         with torch.no_grad():
@@ -298,13 +295,12 @@ class SLAC(nn.Module):
             target, online = list(self.critic_target.parameters()), list(self.critic.parameters())
             torch._foreach_lerp_(target, online, cfg.tau)  # Polyak: target += tau * (online - target)
         self.num_updates += 1
-        return {
-            "ac/critic_loss": float(critic_loss), "ac/actor_loss": float(actor_loss),
-            "ac/alpha_loss": float(alpha_loss), "ac/alpha": float(self.alpha), "ac/q": float(q1.mean()),
-            "ac/entropy": float(-log_pi.mean()), "ac/reward": float(reward.mean()),
-        }
+        values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
+                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": reward.mean()}
+        return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
 
     def _step(self, name: str, loss: torch.Tensor) -> None:
+        """Backward ``loss`` and step the optimizer ``name`` (its own parameters' gradients reset first)."""
         optimizer = self.optimizers[name]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()

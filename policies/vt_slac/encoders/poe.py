@@ -2,7 +2,7 @@
 
 Each expert gives a mean and a softplus variance of a ``feature_dim`` (288) latent; the product of the image
 expert, the tactile expert and the N(0, I) prior expert is Gaussian with precision the sum of precisions; a
-reparameterised sample (the mean outside training), LayerNorm, is the feature; heads on the sample.
+reparameterised sample (the mean outside training), LayerNorm, is the feature; MLP heads on the sample.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from torch import nn
 
 from vt_slac.config import SlacConfig
 from vt_slac.encoders.base import VisuoTactileEncoder, scale_wrench
-from vt_slac.encoders.concat import image_stream, tactile_mlp
+from vt_slac.encoders.concat import image_stream, mlp_head, tactile_mlp
 
 VARIANCE_EPS = 1e-6
 
@@ -34,8 +34,8 @@ class PoEEncoder(VisuoTactileEncoder):
         self.tactile = tactile_mlp(config.tactile_feature_dim)
         self.tactile_expert = nn.Linear(config.tactile_feature_dim, 2 * dim)
         self.norm = nn.LayerNorm(dim)
-        self.align_head = nn.Linear(dim, 1)
-        self.contact_head = nn.Linear(dim, 1)
+        self.align_head = mlp_head(dim)
+        self.contact_head = mlp_head(dim)
 
     def encode_image(self, images):
         return self.image_expert(self.image_head(self.conv(images)))

@@ -1,0 +1,129 @@
+"""Seconds per full SLAC update (model + alignment + contact + critic + actor + alpha + Polyak) per encoder, CPU.
+
+Runs the default config (the speed switches on) and the plain fp32 path side by side in one process, with
+parameter counts and forward MFLOPs per frame (torch.utils.flop_counter). The last line is one JSON object
+``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...}, ...}``.
+
+    uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
+    uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
+
+Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
+so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
+from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
+
+# The VTT authors' SLAC code (fp32, same sizes) on the issue's machine: model update + encoding the 256-window
+# actor-critic batch, seconds (issue 3). VTT has no measured figure for its fused encoder; fusion is new.
+REFERENCE_S = {"concat": (0.79, 0.59), "poe": (1.00, 0.68), "vtt": (5.0, 15.6)}
+TARGET_S = {"fusion": 0.35, "concat": 0.35, "vtt": 5.0}
+
+
+def filled_replay(config: SlacConfig, action_dim: int, history_len: int, episodes: int, steps: int) -> SequenceReplay:
+    size = config.image_size
+    replay = SequenceReplay(episodes * (steps + 1), (3, size, size), action_dim, history_len, config.seq_len, seed=0)
+    rng = np.random.default_rng(0)
+
+    def obs():
+        return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
+                "wrench": (rng.normal(size=6) * 20).astype(np.float32),
+                "wrench_history": (rng.normal(size=(history_len, 6)) * 20).astype(np.float32)}
+
+    for _ in range(episodes):
+        replay.add_first(obs())
+        for t in range(steps):
+            replay.add(rng.uniform(-1, 1, action_dim).astype(np.float32), float(rng.normal()), False, obs(),
+                       t == steps - 1)
+    return replay
+
+
+def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
+    """Encoder forward FLOPs per frame (what acting and the actor-critic batch pay per frame)."""
+    c = slac.config
+    images = torch.randint(0, 256, (1, frames, 3, c.image_size, c.image_size), dtype=torch.uint8)
+    wrench = torch.randn(1, frames, 6)
+    history = torch.randn(1, frames, slac.wrench_history_len, 6)
+    with torch.no_grad(), FlopCounterMode(display=False) as counter:
+        slac.encoder(images.float() / 255, wrench, history)
+    return counter.get_total_flops() / frames / 1e6
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--encoders", default=",".join(ENCODERS))
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=5, help="timed updates per path (after warm-up)")
+    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    overrides = {}
+    for item in args.set:
+        key, value = item.split("=", 1)
+        try:
+            overrides[key] = eval(value, {})  # noqa: S307 - a developer's command line
+        except Exception:  # noqa: BLE001
+            overrides[key] = value
+    action_dim, history_len = 3, 25
+    results = {}
+    print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}")
+    header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'fast s':>8} {'cpu s':>7} {'plain s':>8} "
+              f"{'speedup':>8} {'ref s':>8} {'vs ref':>7} {'target':>7}")
+    print(header)
+    for name in args.encoders.split(","):
+        torch.manual_seed(0)
+        fast_cfg = SlacConfig(encoder=name, **overrides)
+        paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
+        slacs = {k: SLAC(cfg, action_dim, history_len) for k, cfg in paths.items()}
+        replay = filled_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
+        for slac in slacs.values():
+            for _ in range(args.warmup):
+                slac.update(replay)
+        wall = {k: [] for k in slacs}
+        cpu = {k: [] for k in slacs}
+        for _ in range(args.repeats):
+            for key, slac in slacs.items():  # alternate: the same load for both paths
+                t0, c0 = time.perf_counter(), time.process_time()
+                slac.update(replay)
+                wall[key].append(time.perf_counter() - t0)
+                cpu[key].append(time.process_time() - c0)
+        fast = slacs["fast"]
+        row = {
+            "update_s": round(statistics.median(wall["fast"]), 4),
+            "cpu_s": round(statistics.median(cpu["fast"]), 4),
+            "params": sum(p.numel() for p in fast.parameters() if p.requires_grad),
+            "encoder_params": sum(p.numel() for p in fast.encoder.parameters()),
+            "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),
+        }
+        if "plain" in wall:
+            row["plain_update_s"] = round(statistics.median(wall["plain"]), 4)
+            row["speedup"] = round(row["plain_update_s"] / row["update_s"], 2)
+        ref = sum(REFERENCE_S[name]) if name in REFERENCE_S else None
+        results[name] = row
+        print(f"{name:8} {row['params']:>9} {row['mflops_per_frame']:>9.1f} {row['update_s']:>8.3f} "
+              f"{row['cpu_s']:>7.3f} {row.get('plain_update_s', float('nan')):>8.3f} "
+              f"{row.get('speedup', float('nan')):>8.2f} {ref if ref else float('nan'):>8.2f} "
+              f"{(ref / row['update_s']) if ref else float('nan'):>7.2f} {TARGET_S.get(name, float('nan')):>7.2f}",
+              flush=True)
+    print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,221 @@
+"""SLAC: which parameters each loss reaches, bad input, NaN losses, acting and the observation history."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from vt_slac import SLAC, ENCODERS, ObservationHistory, SequenceReplay, validate_batch
+from vt_slac import constants as C
+from vt_slac.synthetic import random_batch, tiny_config
+
+A, K = 2, 5
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _slac(**overrides):
+    torch.manual_seed(0)
+    return SLAC(tiny_config(**overrides), A, K)
+
+
+def _record_steps(slac):
+    """Wrap SLAC._step: clear every gradient, backward, remember which parameters got a gradient, then step."""
+    reached = {}
+    original = slac._step
+
+    def step(name, loss):
+        for p in slac.parameters():
+            p.grad = None
+        loss.backward(retain_graph=True)
+        reached[name] = {n for n, p in slac.named_parameters() if p.grad is not None and p.grad.abs().sum() > 0}
+        original(name, loss)
+
+    slac._step = step
+    return reached
+
+
+def _prefixes(names):
+    return {n.split(".")[0] for n in names}
+
+
+@pytest.mark.parametrize("encoder", ENCODERS)
+def test_each_loss_reaches_exactly_its_parameters(encoder):
+    slac = _slac(encoder=encoder)
+    reached = _record_steps(slac)
+    batch = random_batch(slac.config, 4, A, K, frames=slac.config.seq_len + 2, generator=torch.Generator().manual_seed(0))
+    slac.update_model(batch)
+    slac.update_actor_critic(batch)
+    assert _prefixes(reached["model"]) == {"encoder", "latent"}
+    assert _prefixes(reached["critic"]) == {"critic"}  # not the actor, not the encoder (original SLAC)
+    assert _prefixes(reached["actor"]) <= {"actor", "critic"}  # q(z, pi(x)) flows through the critics' weights...
+    assert "actor" in _prefixes(reached["actor"])
+    assert _prefixes(reached["alpha"]) == {"log_alpha"}
+    # the encoder's image stream and the latent decoder are trained by the model loss
+    assert any(n.startswith("latent.decoder") for n in reached["model"])
+    assert any(n.startswith("latent.z1_posterior") for n in reached["model"])
+
+
+def test_actor_step_does_not_move_the_critics_and_critic_step_does_not_move_the_actor():
+    slac = _slac()
+    batch = random_batch(slac.config, 4, A, K, generator=torch.Generator().manual_seed(0))
+    snapshots = {}
+    original = slac._step
+
+    def step(name, loss):
+        before = copy.deepcopy(slac.state_dict())
+        original(name, loss)
+        snapshots[name] = (before, copy.deepcopy(slac.state_dict()))
+
+    slac._step = step
+    slac.update_actor_critic(batch)
+
+    def moved(name):
+        before, after = snapshots[name]
+        return {k.split(".")[0] for k in before if not torch.equal(before[k], after[k])}
+
+    assert moved("critic") == {"critic"}
+    assert moved("actor") == {"actor"}
+    assert moved("alpha") == {"log_alpha"}
+
+
+def test_critic_gradient_reaches_the_encoder_when_configured():
+    slac = _slac(critic_grad_to_encoder=True)
+    reached = _record_steps(slac)
+    slac.update_actor_critic(random_batch(slac.config, 4, A, K, generator=torch.Generator().manual_seed(0)))
+    assert {"critic", "encoder"} <= _prefixes(reached["critic"])
+    assert "actor" not in _prefixes(reached["critic"])
+    encoder_params = {id(p) for p in slac.encoder.parameters()}
+    assert encoder_params <= {id(p) for g in slac.optimizers["critic"].param_groups for p in g["params"]}
+
+
+def test_polyak_moves_targets_by_tau():
+    slac = _slac(tau=0.25)
+    target_before = copy.deepcopy(slac.critic_target.state_dict())
+    slac.update_actor_critic(random_batch(slac.config, 4, A, K, generator=torch.Generator().manual_seed(0)))
+    online = slac.critic.state_dict()
+    for key, old in target_before.items():
+        torch.testing.assert_close(slac.critic_target.state_dict()[key], old + 0.25 * (online[key] - old))
+
+
+def test_update_reports_finite_metrics_and_counts():
+    slac = _slac()
+    replay = _filled_replay(slac.config)
+    metrics = slac.update(replay)
+    assert {"model/kl", "model/image_nll", "model/reward_nll", "model/alignment", "model/contact",
+            "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"} <= set(metrics)
+    assert all(np.isfinite(v) for v in metrics.values())
+    assert int(slac.num_updates) == 1
+
+
+def _filled_replay(config, episodes=3, steps=20):
+    size = config.image_size
+    replay = SequenceReplay(200, (3, size, size), A, K, config.seq_len, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(episodes):
+        replay.add_first(_obs(rng, size))
+        for t in range(steps):
+            replay.add(rng.uniform(-1, 1, A).astype(np.float32), 0.1, False, _obs(rng, size), t == steps - 1)
+    return replay
+
+
+def _obs(rng, size):
+    return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
+            "wrench": rng.normal(size=6).astype(np.float32), "wrench_history": rng.normal(size=(K, 6)).astype(np.float32),
+            "agent_pos": np.zeros(4, np.float32)}
+
+
+# --- bad input -------------------------------------------------------------------------------------------
+def _bad(key, value):
+    config = tiny_config()
+    batch = random_batch(config, 2, A, K)
+    batch[key] = value(batch[key])
+    return config, batch
+
+
+@pytest.mark.parametrize("key, corrupt, error, message", [
+    (C.IMAGES, lambda x: x.float(), TypeError, r"batch\['images'\] has dtype torch.float32, expected torch.uint8"),
+    (C.IMAGES, lambda x: x[..., :16, :16], ValueError, r"batch\['images'\] has shape .*expected \(B, T, 3, 32, 32\)"),
+    (C.WRENCH, lambda x: x[..., :3], ValueError, r"batch\['wrench'\] has shape \(2, 5, 3\), expected \(2, 5, 6\)"),
+    (C.WRENCH, lambda x: x.index_fill(1, torch.tensor([2]), float("nan")), ValueError, r"batch\['wrench'\].*NaN"),
+    (C.WRENCH_HISTORY, lambda x: x.index_fill(2, torch.tensor([0]), float("inf")), ValueError,
+     r"batch\['wrench_history'\] \(2, 5, 5, 6\) contains NaN or inf"),
+    (C.WRENCH_HISTORY, lambda x: x[:, :, :3], ValueError, r"expected \(2, 5, 5, 6\)"),
+    (C.ACTIONS, lambda x: x[..., :1], ValueError, r"batch\['actions'\] has shape \(2, 4, 1\), expected \(2, 4, 2\)"),
+    (C.REWARDS, lambda x: x.double(), TypeError, r"batch\['rewards'\] has dtype torch.float64"),
+    (C.IMAGES, lambda x: x.numpy(), TypeError, r"batch\['images'\] is a ndarray"),
+])
+def test_bad_batches_raise_clear_errors(key, corrupt, error, message):
+    config, batch = _bad(key, corrupt)
+    with pytest.raises(error, match=message):
+        validate_batch(batch, config.image_size, A, K, config.seq_len + 1)
+    slac = _slac()
+    with pytest.raises(error, match=message):
+        slac.update_model(batch)
+
+
+def test_missing_key_and_short_windows():
+    config = tiny_config()
+    batch = random_batch(config, 2, A, K)
+    del batch[C.DONES]
+    with pytest.raises(KeyError, match="missing \\['dones'\\]"):
+        validate_batch(batch, config.image_size, A, K, config.seq_len + 1)
+    short = random_batch(config, 2, A, K, frames=config.seq_len)
+    with pytest.raises(ValueError, match="at least seq_len \\+ 1 = 5"):
+        validate_batch(short, config.image_size, A, K, config.seq_len + 1)
+
+
+def test_nan_model_loss_stops_before_any_weight_changes():
+    slac = _slac()
+    with torch.no_grad():
+        slac.latent.decoder.net[-1].bias.fill_(float("nan"))
+    before = copy.deepcopy(slac.state_dict())
+    with pytest.raises(FloatingPointError, match=r"SLAC update 0: loss image_nll, model_loss is not finite"):
+        slac.update_model(random_batch(slac.config, 2, A, K))
+    after = slac.state_dict()
+    assert all(torch.equal(before[k], after[k]) or torch.isnan(before[k]).any() for k in before)
+
+
+def test_nan_critic_loss_stops_before_any_weight_changes():
+    slac = _slac()
+    with torch.no_grad():
+        slac.critic.q1[-1].bias.fill_(float("inf"))
+    before = copy.deepcopy(slac.state_dict())
+    with pytest.raises(FloatingPointError, match="loss critic_loss is not finite"):
+        slac.update_actor_critic(random_batch(slac.config, 2, A, K))
+    after = slac.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+
+
+# --- acting ----------------------------------------------------------------------------------------------
+def test_observation_history_zero_pads_and_shifts():
+    history = ObservationHistory(seq_len=3, action_dim=A)
+    rng = np.random.default_rng(0)
+    first, second = _obs(rng, 8), _obs(rng, 8)
+    history.reset(first)
+    assert not history.images[:2].any() and np.array_equal(history.images[2], first["pixels"].transpose(2, 0, 1))
+    assert not history.actions.any() and history.actions.shape == (2, A)
+    history.append(np.array([0.5, -0.5], np.float32), second)
+    assert np.array_equal(history.images[1], first["pixels"].transpose(2, 0, 1))
+    assert np.array_equal(history.images[2], second["pixels"].transpose(2, 0, 1))
+    assert np.array_equal(history.wrench_history[2], second["wrench_history"])
+    assert history.actions[-1].tolist() == [0.5, -0.5] and not history.actions[0].any()
+    tensors = history.tensors()
+    assert tensors[C.IMAGES].shape == (1, 3, 3, 8, 8) and tensors[C.ACTIONS].shape == (1, 2, A)
+
+
+def test_act_returns_bounded_actions_and_is_deterministic_when_asked():
+    slac = _slac()
+    history = ObservationHistory(slac.config.seq_len, A)
+    history.reset(_obs(np.random.default_rng(1), slac.config.image_size))
+    a1, a2 = slac.act(history, deterministic=True), slac.act(history, deterministic=True)
+    assert a1.shape == (A,) and a1.dtype == np.float32 and np.array_equal(a1, a2)
+    samples = np.stack([slac.act(history, deterministic=False) for _ in range(20)])
+    assert np.all(np.abs(samples) <= 1.0) and samples.std(0).min() > 0
