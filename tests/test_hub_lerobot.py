@@ -37,7 +37,7 @@ def observation(step: int) -> dict[str, torch.Tensor]:
 
 
 def test_vt_slac_policy_from_the_hub_loads_and_acts(loopback_hub, tmp_path, monkeypatch):  # noqa: F811
-    from huggingface_hub import constants
+    from huggingface_hub import ModelCard, constants
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.processor import PolicyProcessorPipeline
     from lerobot_policy_vt_slac import VTSlacPolicy
@@ -52,6 +52,9 @@ def test_vt_slac_policy_from_the_hub_loads_and_acts(loopback_hub, tmp_path, monk
     for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):
         assert sha256(hub.resolve_pretrained_path(REPO) / name) == sha256(tmp_path / "pretrained_model" / name)
     preprocessor = PolicyProcessorPipeline.from_pretrained(REPO, config_filename="policy_preprocessor.json")
+    card = ModelCard.load(REPO)
+    assert f"lerobot-eval --policy.path={REPO} --env.type=vt_robosuite --env.task=<TASK> --env.camera_size=32" in card.text
+    assert f'VTSlacPolicy.from_pretrained("{REPO}")' in card.text and card.data.library_name == "lerobot"
 
     saved.eval()
     saved.reset()

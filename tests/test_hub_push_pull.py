@@ -102,7 +102,9 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
     assert "65% (13/20 episodes), 95% interval 43% to 82%" in text
     assert f"]({hub.CURVE_IMAGE_IN_REPO})" in text
     assert "vt-slac train --task DoorOpen-v0 --encoder fusion --seed 0 --preset cpu-quick --steps 4000" in text
-    assert f"vt-slac eval --policy.path {REPO}" in text and f"lerobot-eval --policy.path={REPO}" in text
+    assert f"vt-slac eval --policy.path {REPO} --task DoorOpen-v0" in text
+    # this config.json is the vt-slac app's format (no LeRobot features): the card does not promise lerobot-eval
+    assert "lerobot-eval --policy.path" not in text and "do not load this checkpoint as it is" in text
     assert "| Hardware | not reported (device: cpu) |" in text  # nothing in the run folder records it
     assert hub.ONLINE_DATA in text
     # the same card straight from the Hub id (hf_hub_download of README.md)

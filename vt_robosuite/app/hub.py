@@ -362,6 +362,7 @@ class ModelCardFacts:
     curve_image: Path | None = None
     resolved_config: Path | None = None  # the run's full resolved config, uploaded beside the card
     image_size: int | None = None  # camera side the policy expects (lerobot-eval needs --env.camera_size)
+    lerobot_format: bool = False  # config.json is LeRobot's (has input/output features): from_pretrained loads it
     sources: list[str] = field(default_factory=list)  # the files the facts came from, shown in the card
 
 
@@ -444,6 +445,7 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
                  device=info.get("device"), seed=_as_int(info.get("seed")), dataset=info.get("dataset"),
                  train_command=info.get("train_command"))
     config = _read_json(policy_dir / "config.json") or {}
+    facts.lerobot_format = "input_features" in config and "output_features" in config
     take(policy_dir / "config.json", policy_type=config.get("type"),
          encoder=_first(config.get("encoder"), (config.get("slac") or {}).get("encoder")), device=config.get("device"),
          image_size=_as_int(_first(config.get("image_size"), (config.get("slac") or {}).get("image_size"))))
@@ -649,6 +651,7 @@ def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEF
         eval_command=facts.eval_command or (f"vt-slac eval --policy.path {repo_id} {facts.eval_flags}"
                                             if facts.eval_flags else None),
         vt_eval_command=f"vt-slac eval --policy.path {repo_id} --task {task}",
+        lerobot_format=facts.lerobot_format,
         lerobot_eval_command=(f"lerobot-eval --policy.path={repo_id} --env.type=vt_robosuite --env.task={task} "
                               + (f"--env.camera_size={facts.image_size} " if facts.image_size else "")
                               + "--eval.n_episodes=20 --eval.batch_size=1"),
