@@ -117,7 +117,7 @@ class Repo:
         return self.commits.get(oid) if oid else None
 
 
-class HubError(Exception):
+class ApiError(Exception):
     """An HTTP error answer, with the headers huggingface_hub reads to pick its exception type."""
 
     def __init__(self, status: int, message: str, error_code: str | None = None, headers: dict | None = None):
@@ -158,7 +158,7 @@ class HubState:
             return None, None
         token = authorization.removeprefix("Bearer ").strip()
         if token not in self.tokens:
-            raise HubError(401, "Invalid credentials in Authorization header")
+            raise ApiError(401, "Invalid credentials in Authorization header")
         return self.tokens[token]
 
     def readable_repo(self, repo_type: str, repo_id: str, user: str | None) -> Repo:
@@ -166,16 +166,16 @@ class HubState:
         if repo is None or (repo.private and user != repo.owner):
             # the Hub does not reveal whether a private repo exists
             if user is None:
-                raise HubError(401, "Repository not found", "RepoNotFound")
-            raise HubError(404, "Repository not found", "RepoNotFound")
+                raise ApiError(401, "Repository not found", "RepoNotFound")
+            raise ApiError(404, "Repository not found", "RepoNotFound")
         return repo
 
     def writable_repo(self, repo_type: str, repo_id: str, user: str | None, role: str | None) -> Repo:
         if user is None:
-            raise HubError(401, "You must be authenticated to write to a repository")
+            raise ApiError(401, "You must be authenticated to write to a repository")
         repo = self.readable_repo(repo_type, repo_id, user)
         if role != "write" or user != repo.owner:
-            raise HubError(403, f"You don't have the rights to write to {repo_type}s/{repo_id}")
+            raise ApiError(403, f"You don't have the rights to write to {repo_type}s/{repo_id}")
         return repo
 
 
@@ -226,12 +226,12 @@ class _Handler(BaseHTTPRequestHandler):
                     return b"".join(chunks)
                 total += size
                 if total > MAX_BODY_BYTES:
-                    raise HubError(413, "Request body too large")
+                    raise ApiError(413, "Request body too large")
                 chunks.append(self.rfile.read(size))
                 self.rfile.readline()
         length = int(self.headers.get("Content-Length") or 0)
         if length > MAX_BODY_BYTES:
-            raise HubError(413, "Request body too large")
+            raise ApiError(413, "Request body too large")
         return self.rfile.read(length) if length else b""
 
     def _body(self) -> bytes:
@@ -241,7 +241,7 @@ class _Handler(BaseHTTPRequestHandler):
         try:
             return json.loads(self._body() or b"{}")
         except json.JSONDecodeError as exc:
-            raise HubError(400, f"Malformed JSON body: {exc}") from exc
+            raise ApiError(400, f"Malformed JSON body: {exc}") from exc
 
     def _send(self, status: int, body: bytes = b"", content_type: str = "application/json",
               headers: dict | None = None, head_only: bool = False, length: int | None = None):
@@ -266,15 +266,15 @@ class _Handler(BaseHTTPRequestHandler):
             self._request_body = b""
             try:
                 self._request_body = self._read_body()
-            except HubError:
+            except ApiError:
                 self.close_connection = True  # the rest of an oversized body is never read
                 raise
             user, role = self.state.user_for(self.headers.get("Authorization"))
             with self.state.lock:
                 handled = self._route(method, user, role)
             if not handled:
-                raise HubError(404, f"No route for {method} {urlsplit(self.path).path}")
-        except HubError as err:
+                raise ApiError(404, f"No route for {method} {urlsplit(self.path).path}")
+        except ApiError as err:
             headers = {"X-Error-Message": err.message, **err.headers}
             if err.error_code:
                 headers["X-Error-Code"] = err.error_code
@@ -305,7 +305,7 @@ class _Handler(BaseHTTPRequestHandler):
             return self._validate_yaml()
         if method == "GET" and path == "/api/whoami-v2":
             if user is None:
-                raise HubError(401, "Invalid credentials in Authorization header")
+                raise ApiError(401, "Invalid credentials in Authorization header")
             self._send_json({"type": "user", "name": user, "auth": {"accessToken": {"role": role}}})
             return True
         if method == "PUT" and path.startswith("/_lfs/upload/"):
@@ -348,17 +348,17 @@ class _Handler(BaseHTTPRequestHandler):
     def _create_repo(self, user, role) -> bool:
         payload = self._json_body()
         if user is None:
-            raise HubError(401, "You must be authenticated to create a repository")
+            raise ApiError(401, "You must be authenticated to create a repository")
         namespace = payload.get("organization") or user
         repo_id = f"{namespace}/{payload.get('name')}"
         repo_type = payload.get("type") or "model"
         if repo_type not in ("model", "dataset"):
-            raise HubError(400, f"This test Hub stores model and dataset repos, not {repo_type!r}")
+            raise ApiError(400, f"This test Hub stores model and dataset repos, not {repo_type!r}")
         if role != "write" or namespace != user:
-            raise HubError(403, f"You don't have the rights to create a {repo_type} under the namespace {namespace}")
+            raise ApiError(403, f"You don't have the rights to create a {repo_type} under the namespace {namespace}")
         url = f"{self.base_url}/{'datasets/' if repo_type == 'dataset' else ''}{repo_id}"
         if (repo_type, repo_id) in self.state.repos:
-            raise HubError(409, "You already created this repo", headers={})
+            raise ApiError(409, "You already created this repo", headers={})
         repo = Repo(repo_type=repo_type, repo_id=repo_id, private=payload.get("visibility") == "private")
         attributes = self.state.store_file(".gitattributes", DEFAULT_GITATTRIBUTES.encode(), lfs=False)
         repo.branches["main"] = self.state.new_commit(repo, None, "initial commit", {".gitattributes": attributes}).oid
@@ -383,7 +383,7 @@ class _Handler(BaseHTTPRequestHandler):
     def _commit_or_404(self, repo: Repo, revision: str) -> Commit:
         commit = repo.resolve(revision)
         if commit is None:
-            raise HubError(404, f"Invalid rev id: {revision}", "RevisionNotFound")
+            raise ApiError(404, f"Invalid rev id: {revision}", "RevisionNotFound")
         return commit
 
     def _repo_info(self, repo_type, repo_id, revision, user) -> bool:
@@ -417,7 +417,7 @@ class _Handler(BaseHTTPRequestHandler):
                                     "pointerSize": len(lfs_pointer(stored.sha256, stored.size))}
                 entries.append(entry)
         if prefix and not entries and not folders:
-            raise HubError(404, f"{folder} does not exist on {revision}", "EntryNotFound")
+            raise ApiError(404, f"{folder} does not exist on {revision}", "EntryNotFound")
         for folder_path, child_oids in folders.items():
             if recursive or "/" not in folder_path[len(prefix):]:
                 # a stand-in for git's tree id: stable for the same content, which is all clients use it for
@@ -441,9 +441,9 @@ class _Handler(BaseHTTPRequestHandler):
         mapping = repo.branches if kind == "branch" else repo.tags
         if method == "DELETE":
             if name not in mapping:
-                raise HubError(404, f"Invalid rev id: {name}", "RevisionNotFound")
+                raise ApiError(404, f"Invalid rev id: {name}", "RevisionNotFound")
             if kind == "branch" and name == "main":
-                raise HubError(403, "Cannot delete the default branch")
+                raise ApiError(403, "Cannot delete the default branch")
             del mapping[name]
             self._send_json({})
             return True
@@ -453,15 +453,15 @@ class _Handler(BaseHTTPRequestHandler):
         if kind == "branch":  # POST /branch/{name} {"startingPoint": rev}
             start = self._commit_or_404(repo, payload.get("startingPoint") or "main")
             if name in repo.branches:
-                raise HubError(409, f"Reference refs/heads/{name} already exists")
+                raise ApiError(409, f"Reference refs/heads/{name} already exists")
             repo.branches[name] = start.oid
         else:  # POST /tag/{revision} {"tag": name}
             target = self._commit_or_404(repo, name)
             tag = payload.get("tag")
             if not tag:
-                raise HubError(400, "Missing tag name")
+                raise ApiError(400, "Missing tag name")
             if tag in repo.tags:
-                raise HubError(409, f"Reference refs/tags/{tag} already exists")
+                raise ApiError(409, f"Reference refs/tags/{tag} already exists")
             repo.tags[tag] = target.oid
         self._send_json({})
         return True
@@ -488,7 +488,7 @@ class _Handler(BaseHTTPRequestHandler):
         self.state.writable_repo(repo_type, repo_id, user, role)
         payload = self._json_body()
         if payload.get("operation") != "upload":
-            raise HubError(400, "This test Hub only answers LFS upload batches")
+            raise ApiError(400, "This test Hub only answers LFS upload batches")
         objects = []
         for obj in payload.get("objects", []):
             oid, size = obj["oid"], int(obj["size"])
@@ -506,7 +506,7 @@ class _Handler(BaseHTTPRequestHandler):
         # Like a presigned storage URL: the client sends no Authorization here; the oid is the capability.
         content = self._body()
         if hashlib.sha256(content).hexdigest() != oid:
-            raise HubError(400, f"Uploaded bytes do not hash to {oid}")
+            raise ApiError(400, f"Uploaded bytes do not hash to {oid}")
         self.state.blobs[oid] = content
         self._send(200, b"", headers={"ETag": f'"{oid}"'})
         return True
@@ -515,21 +515,21 @@ class _Handler(BaseHTTPRequestHandler):
         payload = self._json_body()
         content = self.state.blobs.get(payload.get("oid", ""))
         if content is None or len(content) != int(payload.get("size", -1)):
-            raise HubError(404, f"LFS object {payload.get('oid')} was not uploaded")
+            raise ApiError(404, f"LFS object {payload.get('oid')} was not uploaded")
         self._send_json({})
         return True
 
     def _commit(self, repo_type, repo_id, revision, user, role) -> bool:
         repo = self.state.writable_repo(repo_type, repo_id, user, role)
         if revision not in repo.branches:
-            raise HubError(404, f"Invalid rev id: {revision} is not a branch", "RevisionNotFound")
+            raise ApiError(404, f"Invalid rev id: {revision} is not a branch", "RevisionNotFound")
         parent = repo.commits[repo.branches[revision]]
         lines = [json.loads(line) for line in self._body().splitlines() if line.strip()]
         if not lines or lines[0].get("key") != "header":
-            raise HubError(400, "A commit starts with a header line")
+            raise ApiError(400, "A commit starts with a header line")
         header = lines[0]["value"]
         if header.get("parentCommit") and not parent.oid.startswith(header["parentCommit"]):
-            raise HubError(412, "A commit has happened since the parent commit you gave")
+            raise ApiError(412, "A commit has happened since the parent commit you gave")
         files = dict(parent.files)
         for line in lines[1:]:
             key, value = line.get("key"), line.get("value", {})
@@ -541,16 +541,16 @@ class _Handler(BaseHTTPRequestHandler):
             elif key == "lfsFile":
                 content = self.state.blobs.get(value["oid"])
                 if content is None:
-                    raise HubError(422, f"LFS object {value['oid']} for {path} was never uploaded")
+                    raise ApiError(422, f"LFS object {value['oid']} for {path} was never uploaded")
                 files[path] = self.state.store_file(path, content, lfs=True)
             elif key == "deletedFile":
                 if files.pop(path, None) is None:
-                    raise HubError(404, f"A file with this name doesn't exist: {path}", "EntryNotFound")
+                    raise ApiError(404, f"A file with this name doesn't exist: {path}", "EntryNotFound")
             elif key == "deletedFolder":
                 prefix = path.rstrip("/") + "/"
                 files = {p: f for p, f in files.items() if not p.startswith(prefix)}
             else:
-                raise HubError(400, f"This test Hub does not know commit operation {key!r}")
+                raise ApiError(400, f"This test Hub does not know commit operation {key!r}")
         commit = self.state.new_commit(repo, parent, header.get("summary", ""), files)
         repo.branches[revision] = commit.oid
         prefix = "datasets/" if repo_type == "dataset" else ""
@@ -564,7 +564,7 @@ class _Handler(BaseHTTPRequestHandler):
         commit = self._commit_or_404(repo, revision)
         stored = commit.files.get(path)
         if stored is None:
-            raise HubError(404, f"Entry not found: {path}", "EntryNotFound", headers={"X-Repo-Commit": commit.oid})
+            raise ApiError(404, f"Entry not found: {path}", "EntryNotFound", headers={"X-Repo-Commit": commit.oid})
         content = self.state.blobs[stored.sha256]
         headers = {"X-Repo-Commit": commit.oid, "ETag": f'"{stored.etag}"', "Accept-Ranges": "bytes"}
         if stored.lfs:  # the Hub names LFS content by sha256 through these two headers
@@ -574,7 +574,7 @@ class _Handler(BaseHTTPRequestHandler):
         if range_header := self.headers.get("Range"):
             match = re.fullmatch(r"bytes=(\d+)-(\d*)", range_header.strip())
             if not match:
-                raise HubError(416, f"Unsupported range {range_header}")
+                raise ApiError(416, f"Unsupported range {range_header}")
             start = int(match[1])
             end = int(match[2]) if match[2] else len(content) - 1
             status, body = 206, content[start:end + 1]
