@@ -110,12 +110,12 @@ def test_checkpoint_of_another_encoder_is_refused(short_run, tmp_path, capsys):
     shutil.copytree(short_run, other)
     config_path = ckpt.find_checkpoint(other) / "pretrained_model" / "config.json"
     config = json.loads(config_path.read_text())
-    config["slac"]["encoder"] = "concat"
+    config["encoder"] = "concat"
     config_path.write_text(json.dumps(config))
     ckpt.write_manifest(config_path.parent.parent, {})  # a consistent manifest: only the content disagrees
     assert train("--resume", str(other), "--steps", "300") == 2
     err = capsys.readouterr().err
-    assert "model.safetensors does not match" in err and "'concat'" in err
+    assert f"{config_path.parent / 'model.safetensors'} does not match" in err and "'concat'" in err
 
 
 def test_eval_prints_a_success_rate_and_writes_json(short_run, tmp_path, capsys):
