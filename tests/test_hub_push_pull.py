@@ -225,3 +225,15 @@ def test_a_vt_slac_eval_summary_next_to_the_checkpoint_wins(tmp_path):
     text = hub.render_model_card(facts, REPO).text
     assert "82% (41/50 episodes), 95% interval 69% to 90%" in text
     assert f"vt-slac eval --policy.path {REPO} --task DoorOpen-v0 --episodes 50 --seed 1 --occlusion high" in text
+
+
+def test_a_lerobot_train_checkpoint_reports_its_own_step_and_dataset(tmp_path):
+    policy = tmp_path / "outputs" / "checkpoints" / "000500" / "pretrained_model"
+    write_policy_files(policy)
+    (policy / "train_config.json").write_text(json.dumps(
+        {"steps": 2000, "seed": 7, "dataset": {"repo_id": "alice/vt-dooropen-expert"}, "env": {"task": "DoorOpen-v0"}}))
+    facts = hub.collect_model_card_facts(policy)
+    assert (facts.gradient_updates, facts.seed, facts.task) == (500, 7, "DoorOpen-v0")
+    card = hub.render_model_card(facts, REPO)
+    assert card.data.datasets == ["alice/vt-dooropen-expert"]
+    assert "| Training data | alice/vt-dooropen-expert |" in card.text

@@ -409,7 +409,8 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
     1. `train_info.json` next to config.json, then in the run folder: {task, encoder, env_steps, gradient_updates,
        wall_time_s, hardware, device, seed, dataset, train_command}. The explicit way to state any fact.
     2. `config.json` (LeRobot policy config): `type`, `encoder`, `device`.
-    3. `train_config.json` next to config.json (lerobot-train): dataset.repo_id, env.task, steps, seed.
+    3. `train_config.json` next to config.json (lerobot-train): dataset.repo_id, env.task, seed; the gradient
+       updates are the checkpoint folder's name (`<out>/checkpoints/000500/pretrained_model`).
     4. `../manifest.json` (a vt-slac train checkpoint): meta.env_steps / task / encoder / seed of this checkpoint.
     5. The run folder (`find_run_folder`): `run.json` (task, encoder, seed, device); `summary.json` (end of run:
        counters, final_eval, hardware) and the `metrics.csv` row, each only when its env_steps are this
@@ -450,9 +451,12 @@ def collect_model_card_facts(policy_dir: Path) -> ModelCardFacts:
          encoder=_first(config.get("encoder"), (config.get("slac") or {}).get("encoder")), device=config.get("device"),
          image_size=_as_int(_first(config.get("image_size"), (config.get("slac") or {}).get("image_size"))))
     if (lerobot := _read_json(policy_dir / LEROBOT_TRAIN_CONFIG)) is not None:
+        # lerobot-train names each checkpoint folder by its optimizer step (<out>/checkpoints/000500/pretrained_model);
+        # the config's `steps` is the planned total, not this checkpoint's.
+        step_folder = policy_dir.resolve().parent.name
         take(policy_dir / LEROBOT_TRAIN_CONFIG, dataset=(lerobot.get("dataset") or {}).get("repo_id"),
-             task=(lerobot.get("env") or {}).get("task"), gradient_updates=_as_int(lerobot.get("steps")),
-             seed=_as_int(lerobot.get("seed")))
+             task=(lerobot.get("env") or {}).get("task"), seed=_as_int(lerobot.get("seed")),
+             gradient_updates=int(step_folder) if step_folder.isdigit() else None)
     manifest_path = policy_dir.resolve().parent / CHECKPOINT_MANIFEST
     if (manifest := _read_json(manifest_path)) is not None and isinstance(manifest.get("meta"), dict):
         meta = manifest["meta"]
