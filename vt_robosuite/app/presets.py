@@ -25,6 +25,10 @@ class Schedule:
     replay_capacity: int = 100_000
     camera_size: int = 84
     video: bool = True
+    # Wall-clock guard (seconds since the process started, None = off): when the remaining budget would not cover
+    # the final evaluation, video and checkpoint any more, learning stops early and the run ends normally
+    # (summary.json says so). cpu-quick uses it so the README's job ends in time even on a busy machine.
+    time_budget_s: float | None = None
     slac_overrides: dict = field(default_factory=dict)
 
 
@@ -43,21 +47,23 @@ def _paper(task: str) -> Schedule:
 
 def _cpu_quick(task: str) -> Schedule:
     # Sized by measurement on the 2-core CPU machine so that `vt-slac train` (DoorOpen-v0, fusion) ends within 15
-    # minutes including env creation, the random baseline, evaluations, the video and the checkpoints
-    # (docs/training.md has the measured numbers). Smaller images and batches make an update ~10x cheaper; one update
-    # round every 2 env steps keeps the update-to-data ratio at 1/2 of the paper's.
+    # minutes including imports, env creation, the random baseline, evaluations, the video and the checkpoints
+    # (docs/training.md has the measured numbers). 64 px images and a model batch of 8 sequences (64 actor-critic
+    # windows cut from them) make an update ~6x cheaper than the paper's sizes; one update round every 2 env steps
+    # halves the paper's update-to-data ratio. The time budget is a guard for a busy machine, not the plan.
     return Schedule(
-        total_env_steps=6_000,
-        initial_random_steps=1_000,
+        total_env_steps=10_000,
+        initial_random_steps=1_500,
         pretrain_model_updates=500,
         update_every=2,
-        eval_every_episodes=5,
+        eval_every_episodes=10,
         eval_episodes=5,
         baseline_episodes=5,
         checkpoint_every_steps=2_000,
-        replay_capacity=20_000,
+        replay_capacity=12_000,
         camera_size=64,
-        slac_overrides={},
+        time_budget_s=870.0,
+        slac_overrides={"model_batch_size": 8, "ac_batch_size": 64},
     )
 
 

@@ -138,12 +138,24 @@ def apply_overrides(config: RunConfig, overrides: list[str]) -> bool:
             raise UsageError(f"--set {key} is ambiguous: write schedule.{name} or slac.{name}")
         if name == "encoder":
             raise UsageError("choose the encoder with --encoder, not --set")
-        if in_schedule:
-            setattr(config.schedule, name, parse_value(getattr(config.schedule, name), raw, key))
+        optional = _optional_fields(Schedule if in_schedule else None)
+        if raw.strip().lower() in ("none", "null") and name in optional:
+            value = None
         else:
-            config.slac[name] = parse_value(config.slac[name], raw, key)
+            value = parse_value(getattr(config.schedule, name) if in_schedule else config.slac[name], raw, key)
+        if in_schedule:
+            setattr(config.schedule, name, value)
+        else:
+            config.slac[name] = value
             user_set_image |= name in IMAGE_SIZE_FIELDS
     return user_set_image
+
+
+def _optional_fields(cls) -> set[str]:
+    """Fields of `cls` (default: SlacConfig) whose type admits None, so `--set x=none` may clear them."""
+    if cls is None:
+        from vt_slac.config import SlacConfig as cls
+    return {f.name for f in dataclasses.fields(cls) if "None" in str(f.type)}
 
 
 def parse_value(current: Any, raw: str, key: str) -> Any:

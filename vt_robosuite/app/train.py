@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override a schedule or SlacConfig field, e.g. --set eval_episodes=20 "
                              "--set slac.batch_size_sac=64 (repeatable)")
     parser.add_argument("--wandb", action="store_true", help="also log to Weights & Biases (if installed)")
-    parser.add_argument("--threads", type=int, help="torch CPU threads (default: all cores; use 1 when the machine is "
-                        "shared: oversubscribed OpenMP threads slow updates down by an order of magnitude)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (default: the idle cores, by load average; oversubscribed OpenMP "
+                        "threads slow updates down by an order of magnitude)")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar (for logs)")
 
 
@@ -55,10 +55,9 @@ def _run(args: argparse.Namespace) -> int:
                                              read_run_config, write_run_config)
     from vt_robosuite.app.trainer import Trainer
 
-    if args.threads is not None:
-        if args.threads < 1:
-            raise UsageError(f"--threads must be >= 1, got {args.threads}")
-        torch.set_num_threads(args.threads)
+    if args.threads is not None and args.threads < 1:
+        raise UsageError(f"--threads must be >= 1, got {args.threads}")
+    torch.set_num_threads(args.threads or auto_threads())
     if args.resume is not None:
         if args.out is not None:
             raise UsageError("--resume continues a run in its own folder; --out cannot be combined with it")
@@ -92,6 +91,15 @@ def _run(args: argparse.Namespace) -> int:
     write_run_config(config, run_dir)
     print(f"run folder: {run_dir}")
     return Trainer(config, run_dir, progress=not args.no_progress).train()
+
+
+def auto_threads() -> int:
+    """All cores on an idle machine, fewer when others are busy: torch's OpenMP threads spin-wait, and on
+    oversubscribed cores an update gets ~10-50x slower than with a single thread."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, round(cores - os.getloadavg()[0])))
 
 
 def _check_device(device: str) -> None:

@@ -82,6 +82,8 @@ class Trainer:
         self.actor = rollout.DeterministicActor(self.slac, deterministic=False)
         self.losses: dict = {}
         self._episode_open = False
+        self._last_eval_seconds = 0.0
+        self.stopped_by_budget = False
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         torch.backends.cudnn.benchmark = self.device.startswith("cuda")
 
@@ -229,9 +231,23 @@ class Trainer:
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         return obs
 
+    def _out_of_time(self) -> bool:
+        """True when the time budget could no longer cover the end of the run (last eval's cost, twice, for the
+        final evaluation and the video, plus a checkpoint)."""
+        budget = self.schedule.time_budget_s
+        if budget is None:
+            return False
+        reserve = 2 * self._last_eval_seconds + 20.0
+        return process_age_s() + reserve > budget
+
     def _loop(self) -> None:
         s, c = self.schedule, self.counters
         while self.stop_signal is None:
+            if self._out_of_time():
+                self.stopped_by_budget = True
+                self._print(f"time budget of {s.time_budget_s:.0f} s reached at {c.env_steps} env steps: "
+                            "finishing the run now")
+                return
             if self._pretraining():
                 self._pretrain()
                 continue
@@ -317,7 +333,9 @@ class Trainer:
     def _evaluate(self) -> None:
         c = self.counters
         self._bar.set_description("evaluating")
+        started = time.monotonic()
         summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config))
+        self._last_eval_seconds = time.monotonic() - started
         c.evaluations += 1
         self._sync_wall_time()
         self.last_eval = {"env_steps": c.env_steps, **summary.as_dict()}
@@ -353,6 +371,8 @@ class Trainer:
         summary = {"run_dir": str(self.run_dir), "task": self.config.task, "encoder": self.config.encoder,
                    "seed": self.config.seed, "counters": asdict(c), "final_eval": self.last_eval,
                    "random_baseline": self.baseline, "parameters": count_parameters(self.slac),
+                   "target_env_steps": self.schedule.total_env_steps, "stopped_by_time_budget": self.stopped_by_budget,
+                   "process_wall_time_s": round(process_age_s(), 1),
                    "video": str(video) if video else None}
         (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
@@ -417,6 +437,13 @@ class Trainer:
 
 def _floats(values: dict) -> dict:
     return {k: float(v) for k, v in (values or {}).items() if np.ndim(v) == 0}
+
+
+def process_age_s() -> float:
+    """Seconds since this process started (imports and env creation included)."""
+    import psutil
+
+    return time.time() - psutil.Process().create_time()
 
 
 def count_parameters(module) -> int:
