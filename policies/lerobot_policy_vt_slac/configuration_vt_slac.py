@@ -7,7 +7,7 @@ next to LeRobot's `PreTrainedConfig`, so every SLAC field is a flat policy field
 
 from dataclasses import dataclass, field, fields
 
-from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
+from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STR
 
@@ -116,14 +116,14 @@ class VTSlacConfig(PreTrainedConfig, SlacConfig):
         if self.action_feature is None or len(self.action_feature.shape) != 1:
             fail(f"'{ACTION}' missing or not a vector")
 
-    def set_default_features(self, *, action_dim: int, wrench_history_len: int, camera: str = "taskview") -> None:
-        """Fill input/output features for a policy built outside LeRobot's factories (e.g. by `vt-slac train`)."""
-        self.input_features = {
-            f"{OBS_STR}.images.{camera}": PolicyFeature(FeatureType.VISUAL, (3, self.image_size, self.image_size)),
-            OBS_WRENCH: PolicyFeature(FeatureType.STATE, (6,)),
-            OBS_WRENCH_HISTORY: PolicyFeature(FeatureType.STATE, (wrench_history_len, 6)),
-        }
-        self.output_features = {ACTION: PolicyFeature(FeatureType.ACTION, (action_dim,))}
+    def set_default_features(self, *, action_dim: int, wrench_history_len: int) -> None:
+        """Fill input/output features for a policy built outside LeRobot's factories (e.g. by `vt-slac train`): those
+        of the vt_robosuite tasks for these shapes, so that `lerobot-eval --env.type=vt_robosuite` accepts it."""
+        from vt_robosuite.lerobot_env import policy_features_for  # the env side owns the observation names
+
+        features = policy_features_for(self.image_size, wrench_history_len, action_dim)
+        self.input_features = {key: ft for key, ft in features.items() if ft.type is not FeatureType.ACTION}
+        self.output_features = {ACTION: features[ACTION]}
 
     # --- optimisation presets (lerobot-train) ------------------------------------------------------------------
     def get_optimizer_preset(self) -> AdamConfig:

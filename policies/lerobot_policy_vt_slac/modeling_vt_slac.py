@@ -79,20 +79,18 @@ class VTSlacPolicy(PreTrainedPolicy):
                   **policy_fields) -> "VTSlacPolicy":
         """Wrap an existing core module (e.g. the one `vt-slac train` trains) without copying its weights.
 
-        Features default to those of the vt_robosuite tasks for the module's shapes
-        (`vt_robosuite.lerobot_env.policy_features_for`), so `VTSlacPolicy.from_slac(slac).save_pretrained(dir)`
-        writes a checkpoint that `lerobot-eval --env.type=vt_robosuite` and `VTSlacPolicy.from_pretrained` load.
+        Features default to those of the vt_robosuite tasks for the module's shapes (`set_default_features`), so
+        `VTSlacPolicy.from_slac(slac).save_pretrained(dir)` writes a checkpoint that `lerobot-eval
+        --env.type=vt_robosuite` and `VTSlacPolicy.from_pretrained` load.
         """
+        policy_fields.setdefault("device", str(slac.device))
+        config = VTSlacConfig.from_slac_config(slac.config, **policy_fields)
         if input_features is None or output_features is None:
-            from vt_robosuite.lerobot_env import policy_features_for
-
-            features = policy_features_for(slac.config.image_size, slac.wrench_history_len, slac.action_dim)
-            input_features = {k: v for k, v in features.items() if k != ACTION} if input_features is None else input_features
-            output_features = {ACTION: features[ACTION]} if output_features is None else output_features
-        policy_fields.setdefault("device", slac.device.type)
-        config = VTSlacConfig.from_slac_config(
-            slac.config, input_features=input_features, output_features=output_features, **policy_fields
-        )
+            config.set_default_features(action_dim=slac.action_dim, wrench_history_len=slac.wrench_history_len)
+        if input_features is not None:
+            config.input_features = input_features
+        if output_features is not None:
+            config.output_features = output_features
         if (slac.action_dim, slac.wrench_history_len) != (config.action_dim, config.wrench_history_len):
             raise ValueError(
                 f"slac was built for action_dim={slac.action_dim}, wrench_history_len={slac.wrench_history_len}; "
