@@ -126,3 +126,44 @@ def test_lerobot_eval_reports_a_success_rate(trained, workdir):
           "--policy.device=cpu", f"--output_dir={eval_dir}"], _offline_env(workdir / "home"), workdir / "lerobot-eval.log")
     overall = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
     assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
+
+
+def test_a_vt_slac_train_checkpoint_runs_in_lerobot_eval(workdir):
+    """`vt-slac train` stores its policy with `vt_robosuite.app.checkpoint.save_policy`: that folder is a
+    VTSlacPolicy for `from_pretrained` and runs in `lerobot-eval` as it is."""
+    import torch
+
+    from lerobot_policy_vt_slac import VTSlacPolicy
+    from vt_robosuite.app.checkpoint import save_policy
+    from vt_slac import SLAC, SlacConfig
+
+    tiny = {flag.split("=")[0].removeprefix("--policy."): json.loads(flag.split("=")[1]) for flag in TINY_POLICY_FLAGS}
+    torch.manual_seed(0)
+    slac = SLAC(SlacConfig(**tiny), action_dim=3, wrench_history_len=25)  # DoorOpen's shapes
+    folder = workdir / "vt_slac_train_checkpoint" / "pretrained_model"
+    save_policy(slac, folder)
+
+    loaded = VTSlacPolicy.from_pretrained(folder)
+    for key, value in slac.state_dict().items():
+        assert torch.equal(loaded.slac.state_dict()[key], value), key
+
+    eval_dir = workdir / "eval_vt_slac_train"
+    _run([_bin("lerobot-eval"), f"--policy.path={folder}", "--env.type=vt_robosuite", f"--env.task={TASK}",
+          "--env.episode_length=5", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+          f"--output_dir={eval_dir}"], _offline_env(workdir / "home"), workdir / "lerobot-eval-vt-slac-train.log")
+    assert json.loads((eval_dir / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
+
+
+def test_a_lerobot_train_checkpoint_runs_in_vt_slac_eval(trained, workdir, capsys):
+    """The other way round: the app's loader and `vt-slac eval` take lerobot-train's checkpoint."""
+    from vt_robosuite.app.checkpoint import load_policy
+    from vt_robosuite.app.cli import main
+
+    out, _ = trained
+    folder = out / "checkpoints" / "last" / "pretrained_model"
+    slac = load_policy(folder)
+    assert (slac.config.seq_len, slac.config.z2_dim, slac.action_dim, slac.wrench_history_len) == (2, 8, 3, 25)
+    summary = workdir / "vt_slac_eval.json"
+    assert main(["eval", f"--policy.path={folder}", "--task", TASK, "--episodes", "1", "--json", str(summary)]) == 0
+    result = json.loads(summary.read_text())
+    assert result["episodes"] == 1 and 0.0 <= result["success_rate"] <= 1.0
