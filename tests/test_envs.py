@@ -358,3 +358,23 @@ def test_fast_controller_matches_robosuite():
             task.sim.step2()
     finally:
         e.close()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_async_vector_env_fork_after_parent_rendered():
+    """AsyncVectorEnv with the default start method works even when the parent already rendered an env."""
+    import functools
+
+    parent = vt_robosuite.make("DoorOpen-v0", occlusion="none")
+    parent.reset(seed=0)
+    venv = gym.vector.AsyncVectorEnv([functools.partial(vt_robosuite.make, "DoorOpen-v0")] * 2)
+    try:
+        obs, _ = venv.reset(seed=[1, 2])
+        for _ in range(3):
+            obs, *_ = venv.step(np.zeros((2, 3), dtype=np.float32))
+        assert obs["pixels"].shape == (2, 84, 84, 3) and obs["wrench_history"].shape == (2, 25, 6)
+        assert obs["pixels"].std() > 5
+    finally:
+        venv.close()
+        parent.close()
