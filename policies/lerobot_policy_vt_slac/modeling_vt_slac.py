@@ -21,9 +21,9 @@ from torch import Tensor, nn
 
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import log_model_loading_keys
+from lerobot.utils.constants import ACTION, REWARD
 from lerobot.utils.device_utils import resolve_safetensors_device
 from safetensors.torch import load_file
-from lerobot.utils.constants import ACTION, REWARD
 
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
 from vt_slac import constants as C

@@ -187,6 +187,9 @@ def _run(args: argparse.Namespace) -> int:
     dataset = LeRobotDataset.create(
         repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
         robot_type="panda" if env_config.task in vt_robosuite.TASK_IDS else None, use_videos=True,
+        # only the decoder of this (write-only) object; naming it skips LeRobot's torchcodec probe, which prints a
+        # long traceback where torchcodec's FFmpeg libraries are missing
+        video_backend="pyav",
     )
     successes, frames = [], 0
     try:
