@@ -384,6 +384,12 @@ class VTManipulationEnv(ManipulationEnv):
         self._randomize_episode(rng)
         low, high = np.asarray(self.eef_start_low), np.asarray(self.eef_start_high)
         self._move_eef_to(rng.uniform(low, high))
+        if not self.uses_gripper:  # start with the fingers where the fixed command holds them (no closing transient)
+            closed = self.fixed_gripper > 0
+            d = self.sim.data._data
+            fq = self._finger_qpos
+            d.qpos[fq[0]], d.qpos[fq[1]] = (0.0, 0.0) if closed else (0.04, -0.04)
+            self.robots[0].gripper["right"].current_action = np.array([-1.0, 1.0]) * (1.0 if closed else -1.0)
         self._occluders.randomize(rng, self.occlusion, self.camera_pos, self.camera_target)
         self._after_robot_placed(rng)
         self.sim.forward()
