@@ -52,7 +52,10 @@ def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Pa
         return path, task
     if path_or_id.count("/") != 1 or path_or_id.startswith((".", "/")):
         raise UsageError(f"--policy.path {path_or_id}: no such folder, and not a Hub id of the form owner/name")
-    return _download(path_or_id, revision), None
+    downloaded = _download(path_or_id, revision)
+    # a policy pushed by `vt-slac push` carries its run.json: evaluate in the task it was trained on
+    task = read_run_config(downloaded).task if (downloaded / RUN_FILE).is_file() else None
+    return downloaded, task
 
 
 def _download(repo_id: str, revision: str | None) -> Path:

@@ -52,15 +52,15 @@ def _cpu_quick(task: str) -> Schedule:
     # windows cut from them) make an update ~6x cheaper than the paper's sizes; one update round every 2 env steps
     # halves the paper's update-to-data ratio. The time budget is a guard for a busy machine, not the plan.
     return Schedule(
-        total_env_steps=10_000,
-        initial_random_steps=1_500,
-        pretrain_model_updates=500,
+        total_env_steps=6_000,
+        initial_random_steps=1_000,
+        pretrain_model_updates=300,
         update_every=2,
-        eval_every_episodes=10,
+        eval_every_episodes=5,
         eval_episodes=5,
         baseline_episodes=5,
         checkpoint_every_steps=2_000,
-        replay_capacity=12_000,
+        replay_capacity=8_000,
         camera_size=64,
         time_budget_s=870.0,
         slac_overrides={"model_batch_size": 8, "ac_batch_size": 64},

@@ -372,7 +372,7 @@ class Trainer:
                    "seed": self.config.seed, "counters": asdict(c), "final_eval": self.last_eval,
                    "random_baseline": self.baseline, "parameters": count_parameters(self.slac),
                    "target_env_steps": self.schedule.total_env_steps, "stopped_by_time_budget": self.stopped_by_budget,
-                   "process_wall_time_s": round(process_age_s(), 1),
+                   "process_wall_time_s": round(process_age_s(), 1), "hardware": hardware(self.device),
                    "video": str(video) if video else None}
         (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
@@ -437,6 +437,23 @@ class Trainer:
 
 def _floats(values: dict) -> dict:
     return {k: float(v) for k, v in (values or {}).items() if np.ndim(v) == 0}
+
+
+def hardware(device: str) -> str:
+    import os
+    import platform
+
+    import torch
+
+    cpu = platform.machine()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    text = f"{cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}"
+    if device.startswith("cuda"):
+        text += f", {torch.cuda.get_device_name(torch.device(device))}"
+    return text
 
 
 def process_age_s() -> float:
