@@ -215,3 +215,20 @@ def test_from_slac_wraps_a_core_module_without_copying():
     default = VTSlacPolicy.from_slac(slac)
     assert default.config.image_key == IMAGE_KEY and default.config.device == "cpu"
     assert default.config.wrench_history_len == K and default.config.action_dim == A
+
+
+@pytest.mark.parametrize("encoder", ["fusion", "vtt", "poe", "concat"])
+def test_every_encoder_trains_and_acts_through_the_policy(encoder):
+    policy = make_policy(encoder=encoder, vtt_patch_size=8, vtt_width=16, vtt_depth=1, vtt_heads=2)
+    groups = policy.get_optim_params()
+    assert sorted(id(p) for g in groups for p in g["params"]) == sorted(
+        id(p) for p in policy.parameters() if p.requires_grad)
+    optimizer = torch.optim.Adam(groups)
+    loss, info = policy.forward(lerobot_batch())
+    loss.backward()
+    assert all(p.grad is not None for g in groups for p in g["params"]), "a weight got no gradient"
+    optimizer.step()
+    policy.update()
+    policy.eval()
+    obs = {IMAGE_KEY: torch.rand(1, 3, IMAGE, IMAGE), OBS_WRENCH: torch.randn(1, 6), OBS_WRENCH_HISTORY: torch.randn(1, K, 6)}
+    assert policy.select_action(obs).shape == (1, A)
