@@ -188,6 +188,9 @@ def test_select_action_keeps_and_resets_the_episode_history():
     policy.reset()
     again = policy.select_action(obs(0.2))
     torch.testing.assert_close(again, first)  # deterministic in eval mode, history restarted
+    wrong_camera = {**obs(0.2), IMAGE_KEY: torch.zeros(2, 3, 2 * IMAGE, 2 * IMAGE)}
+    with pytest.raises(ValueError, match=f"--env.camera_size={IMAGE}"):
+        policy.select_action(wrong_camera)
 
 
 def test_save_pretrained_round_trip_is_lerobot_eval_ready(tmp_path):

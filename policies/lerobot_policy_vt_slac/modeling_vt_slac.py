@@ -134,6 +134,12 @@ class VTSlacPolicy(PreTrainedPolicy):
             wrench = wrench[None]
         if history.ndim == 2:
             history = history[None]
+        size = self.config.image_size
+        if tuple(images.shape[1:]) != (3, size, size):
+            raise ValueError(
+                f"{self.config.image_key} has shape {tuple(images.shape[1:])}, but this policy was trained on "
+                f"(3, {size}, {size}) images: run the env with that camera size (lerobot-eval: --env.camera_size={size})"
+            )
         images = images.permute(0, 2, 3, 1).cpu().numpy()  # the env's (H, W, 3) layout
         wrench = wrench.float().cpu().numpy()
         history = history.float().cpu().numpy()
