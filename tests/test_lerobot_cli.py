@@ -139,7 +139,8 @@ def test_a_vt_slac_train_checkpoint_runs_in_lerobot_eval(workdir):
 
     tiny = {flag.split("=")[0].removeprefix("--policy."): json.loads(flag.split("=")[1]) for flag in TINY_POLICY_FLAGS}
     torch.manual_seed(0)
-    slac = SLAC(SlacConfig(**tiny), action_dim=3, wrench_history_len=25)  # DoorOpen's shapes
+    # DoorOpen's shapes, 64 px images as `vt-slac train --preset cpu-quick` uses
+    slac = SLAC(SlacConfig(**tiny, image_size=64), action_dim=3, wrench_history_len=25)
     folder = workdir / "vt_slac_train_checkpoint" / "pretrained_model"
     save_policy(slac, folder)
 
@@ -149,7 +150,7 @@ def test_a_vt_slac_train_checkpoint_runs_in_lerobot_eval(workdir):
 
     eval_dir = workdir / "eval_vt_slac_train"
     _run([_bin("lerobot-eval"), f"--policy.path={folder}", "--env.type=vt_robosuite", f"--env.task={TASK}",
-          "--env.episode_length=5", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+          "--env.camera_size=64", "--env.episode_length=5", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
           f"--output_dir={eval_dir}"], _offline_env(workdir / "home"), workdir / "lerobot-eval-vt-slac-train.log")
     assert json.loads((eval_dir / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
