@@ -16,8 +16,12 @@ def _pyplot():
     return plt
 
 
-def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: str) -> None:
-    """Eval success rate and return against env steps, with the random policy measured in the same run as a line."""
+def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: str,
+                   train_rows: list[dict] | None = None) -> None:
+    """Eval success rate and return against env steps, with the random policy measured in the same run as a line.
+
+    `train_rows` (train_episodes.csv) adds the training episodes' return, faint: they use the stochastic actor and,
+    for DoorOpen, the curriculum's partly open door, so they are not comparable to the evaluation, only a trend."""
     plt = _pyplot()
     steps = np.array([float(r["env_steps"]) for r in rows])
     success = np.array([float(r["eval_success_rate"]) for r in rows])
@@ -27,11 +31,15 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
     ax_s.plot(steps, success, "o-", color="C0", label="SLAC (deterministic actor)")
     ax_r.plot(steps, returns, "o-", color="C0", label="SLAC (deterministic actor)")
     ax_r.fill_between(steps, returns - spread, returns + spread, color="C0", alpha=0.2)
+    if train_rows:
+        train_steps = np.array([float(r["env_steps"]) for r in train_rows])
+        train_returns = np.array([float(r["episode_return"]) for r in train_rows])
+        ax_r.plot(train_steps, train_returns, ".", color="0.6", ms=3, label="training episodes (curriculum)")
     if baseline:
         ax_s.axhline(baseline["success_rate"], color="C3", ls="--", label="random policy (this run)")
         ax_r.axhline(baseline["return_mean"], color="C3", ls="--", label="random policy (this run)")
     ax_s.set(xlabel="env steps", ylabel="eval success rate", ylim=(-0.03, 1.03), title="success")
-    ax_r.set(xlabel="env steps", ylabel="eval return (mean ± std)", title="return")
+    ax_r.set(xlabel="env steps", ylabel="return (eval: mean ± std)", title="return")
     for ax in (ax_s, ax_r):
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)

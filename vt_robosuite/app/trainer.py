@@ -325,11 +325,6 @@ class Trainer:
         # "model/model_loss" -> "model_loss": the CSV columns and the progress bar use the short names
         self.losses.update({k.rsplit("/", 1)[-1]: v for k, v in _floats(metrics).items()})
 
-    def _to_device(self, batch: dict) -> dict:
-        if self.device == "cpu":
-            return batch
-        return {k: v.to(self.device, non_blocking=True) if hasattr(v, "to") else v for k, v in batch.items()}
-
     def _evaluate(self) -> None:
         c = self.counters
         self._bar.set_description("evaluating")
@@ -403,7 +398,8 @@ class Trainer:
         rows = read_csv(self.run_dir / "metrics.csv")
         if rows:
             title = f"{self.config.task} / {self.config.encoder} / seed {self.config.seed} ({self.config.preset})"
-            plot_run_curve(rows, self.baseline, self.run_dir / CURVE_FILE, title)
+            train_rows = read_csv(self.run_dir / "train_episodes.csv")
+            plot_run_curve(rows, self.baseline, self.run_dir / CURVE_FILE, title, train_rows)
 
     # --- progress ------------------------------------------------------------------------------------------------
 
