@@ -3,11 +3,12 @@
     uv run python benchmarks/learning_curves.py                      # default grid, resumable
     uv run python benchmarks/learning_curves.py --encoders fusion concat vtt --steps 40000
 
-It runs `vt-slac compare` (DoorOpen-v0 and PegInsertion-v0, fusion and concat by default, seeds 0 and 1) into
+It runs `vt-slac compare` (DoorOpen-v0 and PegInsertion-v0, fusion and concat by default, seeds 0 and 1, 10k env steps) into
 runs/learning_curves/ and is incremental: interrupt it at any time (Ctrl-C or kill) and run the same command
 again; finished runs are reused, unfinished ones resume from their last checkpoint, and a larger --steps extends
-every run. At the end (and after every completed grid) it writes the figure and the table, with the hardware and
-the command, to docs/images/training/learning_curves.{png,md}.
+every run. After every finished run it redraws docs/images/training/learning_curves.{png,md}; at the end the table
+gets the hardware and the command. On the 2-core CPU machine one 10k-step run takes roughly 20-40 minutes
+(depending on load), so the default grid of 8 runs is a few hours.
 
 The cpu-quick preset's network and batch sizes are used with the time budget off; `--preset paper` gives the
 original sizes and schedule (for a GPU: add --device cuda).
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0", "PegInsertion-v0"])
     parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
-    parser.add_argument("--steps", type=int, default=20_000, help="env steps per run")
+    parser.add_argument("--steps", type=int, default=10_000, help="env steps per run (rerun with more to extend)")
     parser.add_argument("--preset", default="cpu-quick")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "learning_curves")
     parser.add_argument("--jobs", type=int, default=1, help="parallel runs (1 on a 2-core machine)")
@@ -61,16 +62,17 @@ def main(argv: list[str] | None = None) -> int:
     command = ["compare", "--tasks", *args.tasks, "--encoders", *args.encoders,
                "--seeds", *map(str, args.seeds), "--steps", str(args.steps), "--preset", args.preset,
                "--out", str(args.out), "--jobs", str(args.jobs), "--device", args.device,
-               "--set", "time_budget_s=none", "--set", "video=false"]
+               "--set", "time_budget_s=none", "--set", "video=false",
+               # redrawn after every finished run, so a long grid shows its progress
+               "--figure", str(OUT_DIR / "learning_curves.png"), "--table", str(OUT_DIR / "learning_curves.md")]
     for override in args.overrides:
         command += ["--set", override]
     started = time.time()
     status = vt_slac(command)
     OUT_DIR.mkdir(parents=True, exist_ok=True)
-    figure, table = args.out / "comparison.png", args.out / "comparison.md"
+    table = args.out / "comparison.md"
     if not table.is_file():
         return status
-    (OUT_DIR / "learning_curves.png").write_bytes(figure.read_bytes())
     invocation = "uv run python benchmarks/learning_curves.py " + shlex.join(argv if argv is not None else sys.argv[1:])
     (OUT_DIR / "learning_curves.md").write_text(
         "# Learning curves (eval success of the deterministic actor, mean ± std over seeds)\n\n"

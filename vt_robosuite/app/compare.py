@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import subprocess
 import sys
 import time
@@ -41,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs in parallel (separate processes, threads split between them); 1 = sequential")
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--threads", type=int, help="torch threads per run (default: cores // jobs)")
+    parser.add_argument("--threads", type=int, help="torch threads per run (default: idle cores // jobs)")
     parser.add_argument("--figure", type=Path, help=f"also copy the figure here (default only <out>/{FIGURE})")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
 
@@ -77,17 +76,28 @@ def _run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     cells = [Cell(t, e, s) for t in tasks for e in encoders for s in args.seeds]
-    threads = args.threads or max(1, (os.cpu_count() or 1) // args.jobs)
+    from vt_robosuite.app.train import auto_threads
+
+    threads = args.threads or max(1, auto_threads() // args.jobs)
     commands = {cell: train_command(cell, out, args, threads) for cell in cells}
     todo = [cell for cell, command in commands.items() if command is not None]
     print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
-    failed = run_grid(todo, commands, out, args.jobs)
-    results = collect(out, cells)
-    write_outputs(results, out, tasks, encoders)
-    for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
-        if target is not None:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes((out / name).read_bytes())
+
+    def refresh() -> None:
+        """Redraw the figure and table from every run with results so far (after each finished run)."""
+        results = collect(out, cells)
+        if not results:
+            return
+        write_outputs(results, out, tasks, encoders)
+        for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
+            if target is not None:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes((out / name).read_bytes())
+
+    failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
+    if not collect(out, cells):
+        raise UsageError(f"no run in {out} has evaluation results yet")
+    refresh()
     print((out / TABLE_MD).read_text())
     if failed:
         print(f"{len(failed)} runs failed: {', '.join(c.name for c in failed)} (logs in {out}/logs/)",
@@ -119,7 +129,7 @@ def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None
                    args.preset, "--out", str(run_dir)] + steps + overrides
 
 
-def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int) -> list[Cell]:
+def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int, on_finished=None) -> list[Cell]:
     """Run the commands, `jobs` at a time, each logging to <out>/logs/<run>.log. Returns the failed cells."""
     pending, running, failed = list(cells), {}, []
     while pending or running:
@@ -137,6 +147,8 @@ def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int) -> list[Ce
                 print(f"{status} {cell.name}", flush=True)
                 if process.returncode != 0:
                     failed.append(cell)
+                if on_finished is not None:
+                    on_finished()
         time.sleep(0.5)
     return failed
 
