@@ -170,3 +170,18 @@ def test_compare_draws_the_grid_plot_and_table(tmp_path):
     started = time.monotonic()
     assert main(args) == 0
     assert time.monotonic() - started < 20
+
+
+def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):
+    from vt_robosuite.app import trainer
+
+    ages = iter(range(0, 10_000, 1))  # one "second" per check: the budget runs out after ~30 env steps
+    monkeypatch.setattr(trainer, "process_age_s", lambda: float(next(ages)))
+    run_dir = tmp_path / "budget"
+    assert train("--out", str(run_dir), "--steps", "300", *SETS, "--set", "video=false",
+                 "--set", "time_budget_s=50") == 0
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["stopped_by_time_budget"] is True and summary["target_env_steps"] == 300
+    assert 0 < summary["counters"]["env_steps"] < 100
+    assert summary["final_eval"]["env_steps"] == summary["counters"]["env_steps"]  # a final evaluation happened
+    assert ckpt.find_checkpoint(run_dir).name == f"step_{summary['counters']['env_steps']:09d}"
