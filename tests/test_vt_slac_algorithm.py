@@ -219,3 +219,11 @@ def test_act_returns_bounded_actions_and_is_deterministic_when_asked():
     assert a1.shape == (A,) and a1.dtype == np.float32 and np.array_equal(a1, a2)
     samples = np.stack([slac.act(history, deterministic=False) for _ in range(20)])
     assert np.all(np.abs(samples) <= 1.0) and samples.std(0).min() > 0
+
+
+def test_state_dict_holds_each_parameter_once():
+    slac = _slac()
+    keys = set(slac.state_dict())
+    assert all(k.split(".")[0] in {"encoder", "latent", "actor", "critic", "critic_target", "log_alpha", "num_updates"}
+               for k in keys)
+    assert len(keys) == len(list(slac.parameters())) + 1  # + the num_updates buffer

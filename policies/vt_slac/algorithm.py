@@ -8,7 +8,8 @@ One update (``SLAC.update``):
    z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
 
 Speed (each switch in ``SlacConfig``, each checked against the plain fp32 path in tests/test_vt_slac_speed.py):
-``bf16_autocast`` runs the encoder and decoder in bfloat16 (losses, latent filter, actor and critics stay fp32);
+``bf16_autocast`` runs the encoder in bfloat16 (``bf16_decoder`` the decoder; losses, latent filter, actor and
+critics stay fp32);
 ``channels_last`` uses NHWC convs; ``ac_windows_per_sequence`` cuts the actor-critic batch from fewer, longer
 sequences so every distinct frame is encoded once; ``share_model_frames`` makes the model batch the first window
 of each of those sequences and reuses its features (computed once, before the model step); ``compile``.
@@ -155,13 +156,11 @@ class SLAC(nn.Module):
         }
         # the heavy conv/transformer parts, optionally compiled; kept outside the module tree so state_dict
         # keys do not depend on the switch
-        self._encode_negatives = self.encoder.forward_with_negatives
-        self._encode = self.encoder
-        self._decode = self.latent.decoder
+        # (a plain dict: assigning a module as an attribute would register it a second time)
+        self._kernels = {"encode": self.encoder, "encode_negatives": self.encoder.forward_with_negatives,
+                         "decode": self.latent.decoder}
         if cfg.compile:
-            self._encode_negatives = torch.compile(self._encode_negatives, dynamic=False)
-            self._encode = torch.compile(self.encoder, dynamic=False)
-            self._decode = torch.compile(self.latent.decoder, dynamic=False)
+            self._kernels = {k: torch.compile(f, dynamic=False) for k, f in self._kernels.items()}
 
     @property
     def device(self) -> torch.device:
@@ -171,8 +170,9 @@ class SLAC(nn.Module):
     def alpha(self) -> torch.Tensor:
         return self.log_alpha.exp()
 
-    def _autocast(self):
-        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.config.bf16_autocast)
+    def _autocast(self, enabled: bool | None = None):
+        enabled = self.config.bf16_autocast if enabled is None else enabled
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=enabled)
 
     def _prepare(self, batch: dict) -> dict:
         validate_batch(batch, self.config.image_size, self.action_dim, self.wrench_history_len,
@@ -184,7 +184,7 @@ class SLAC(nn.Module):
     def encode(self, images: torch.Tensor, wrench: torch.Tensor, wrench_history: torch.Tensor) -> torch.Tensor:
         """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D), with the speed switches."""
         with self._autocast():
-            feature = self._encode(images.float().div_(255.0), wrench, wrench_history)[0]
+            feature = self._kernels["encode"](images.float().div_(255.0), wrench, wrench_history)[0]
         return feature.float()
 
     # --- 1. model step ----------------------------------------------------------------------------------------
@@ -206,7 +206,7 @@ class SLAC(nn.Module):
         negative_source = (torch.arange(num_neg, device=self.device) + shift) % b
 
         with self._autocast():
-            feature, align, contact, align_neg = self._encode_negatives(images, wrench, history, negative_source)
+            feature, align, contact, align_neg = self._kernels["encode_negatives"](images, wrench, history, negative_source)
         feature = feature.float()
         extra = None
         if extra_features and images_u8.shape[1] > s + 1:  # the rest of the frames, for the actor-critic step
@@ -216,8 +216,8 @@ class SLAC(nn.Module):
         z1_mean, z1_std, z1, z2 = self.latent.posterior(feature, actions)
         prior_mean, prior_std = self.latent.z1_prior_of(z2, actions)
         z = torch.cat([z1, z2], dim=-1)
-        with self._autocast():
-            image_mean = self._decode(z)
+        with self._autocast(self.config.bf16_decoder):
+            image_mean = self._kernels["decode"](z)
         reward_mean, reward_std = self.latent.reward(z[:, :-1], actions, z[:, 1:])
 
         # sums over latent dims / pixels and time, means over the batch (as in SLAC)

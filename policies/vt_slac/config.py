@@ -22,8 +22,10 @@ class SlacConfig:
     latent_hidden_dim: int = 256
     decoder_std: float = math.sqrt(0.1)  # fixed std of the Gaussian image decoder
     # channels of the transposed-conv image decoder, from the first (smallest) map to the last before RGB;
-    # len(decoder_channels) upsamplings by 2 reach image_size
-    decoder_channels: tuple[int, ...] = (256, 128, 64, 32)
+    # len(decoder_channels) upsamplings by 2 reach image_size (84: 6 -> 11 -> 21 -> 42 -> 84). Narrow on purpose:
+    # 288 frames are decoded per update and on CPU a (256, 128, 64, 32) decoder alone costs ~4x this whole update
+    # (docs/policies.md, "Speed").
+    decoder_channels: tuple[int, ...] = (64, 32, 16, 8)
     kl_weight: float = 1.0
 
     # --- visuo-tactile auxiliary losses ------------------------------------------------------------------
@@ -67,7 +69,8 @@ class SlacConfig:
     lr_alpha: float = 3e-4
 
     # --- speed switches (each has a test that it matches the plain fp32 path) -------------------------------
-    bf16_autocast: bool = True  # encoder + decoder matmuls/convs in bfloat16 (CPU AVX-512 bf16 / AMX)
+    bf16_autocast: bool = True  # encoder matmuls/convs in bfloat16 (CPU AVX-512 bf16 / AMX)
+    bf16_decoder: bool = False  # the decoder too: slower on CPU for narrow transposed convs, faster on GPUs
     channels_last: bool = True  # NHWC memory format for the conv stacks
     # the actor-critic batch is ac_batch_size // ac_windows_per_sequence sampled sequences of
     # S + ac_windows_per_sequence frames, each cut into ac_windows_per_sequence overlapping windows of S + 1
@@ -144,7 +147,8 @@ class SlacConfig:
 
     def plain(self) -> "SlacConfig":
         """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
-        return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "channels_last": False, "compile": False,
+        return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
+                             "compile": False,
                              "ac_windows_per_sequence": 1, "share_model_frames": False})
 
     def to_dict(self) -> dict:

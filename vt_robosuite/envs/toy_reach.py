@@ -1,11 +1,13 @@
 """ToyReach: a tiny visuo-tactile task for learning tests (numpy only, thousands of steps per second).
 
-A point probe moves in the square [-1, 1]^2 (top-down camera). The goal, a disk at a random place, is seen only
-in the pixels; touching it is felt in the wrist wrench: while the probe is on the goal a vertical contact force
+A point probe moves in the square [-1, 1]^2 (top-down camera), starting at the centre (``random_start=False``)
+or anywhere. The goal, a disk at a random place, is seen only in the pixels; touching it is felt in the wrist
+wrench: while the probe is on the goal a vertical contact force
 of ``contact_force`` N (plus a spring term and sensor noise) appears, above the 15 N contact threshold of the
 real tasks. The observation dict has the keys and dtypes of the real tasks (``pixels``, ``wrench``,
 ``wrench_history``, ``agent_pos``); the reward is dense, ``-distance(probe, goal) + contact_bonus * contact``,
-so a random policy scores far below one that goes to the goal and stays.
+so a random policy scores far below one that goes to the goal and stays. The policy needs both senses: vision for
+where the goal is, touch for when it is there (stop).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ class ToyReachEnv(gym.Env):
     def __init__(self, camera_size: int = 64, wrench_history_len: int = 5, action_dim: int = 2,
                  max_episode_steps: int = 50, step_size: float = 0.15, goal_radius: float = 0.2,
                  probe_radius: float = 0.1, contact_force: float = 20.0, contact_bonus: float = 1.0,
-                 force_noise: float = 0.5, render_mode: str | None = None):
+                 force_noise: float = 0.5, random_start: bool = False, render_mode: str | None = None):
         if camera_size < 8:
             raise ValueError(f"camera_size={camera_size}: expected >= 8")
         if action_dim not in (2, 3):
@@ -39,6 +41,7 @@ class ToyReachEnv(gym.Env):
         self.max_episode_steps, self.step_size = max_episode_steps, step_size
         self.goal_radius, self.probe_radius = goal_radius, probe_radius
         self.contact_force, self.contact_bonus, self.force_noise = contact_force, contact_bonus, force_noise
+        self.random_start = random_start
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
         self.observation_space = spaces.Dict({
@@ -88,9 +91,9 @@ class ToyReachEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         margin = self.goal_radius
-        self._goal = self.np_random.uniform(-ARENA + margin, ARENA - margin, 2)
-        while True:  # start off the goal, so that reaching it takes a few steps
-            self._probe = self.np_random.uniform(-ARENA + margin, ARENA - margin, 2)
+        self._probe = self.np_random.uniform(-ARENA + margin, ARENA - margin, 2) if self.random_start else np.zeros(2)
+        while True:  # the goal off the start, so that reaching it takes a few steps
+            self._goal = self.np_random.uniform(-ARENA + margin, ARENA - margin, 2)
             if np.linalg.norm(self._probe - self._goal) > 2 * self.goal_radius:
                 break
         self._steps = 0

@@ -1,0 +1,147 @@
+"""Every speed switch of SlacConfig matches the plain fp32 path within a stated tolerance.
+
+- channels_last (NHWC convs): same math, fp32 rounding only: rtol 1e-4, atol 1e-5.
+- bf16_autocast / bf16_decoder (encoder / decoder matmuls and convs in bfloat16, 8-bit mantissa): features within
+  5 % relative L2 error of fp32, model losses within 2 %.
+- ac_windows_per_sequence (encode each frame once, cut the windows afterwards): identical to feeding the windows
+  one by one: rtol 1e-4.
+- share_model_frames (the actor-critic step reuses the model batch's features): identical to re-encoding the
+  same frames with the encoder as it was *before* the model step (the one difference from sampling a fresh
+  batch after the model step, besides the windows being drawn from the model batch's sequences): rtol 1e-4.
+- compile: torch.compile'd encoder and decoder equal eager: rtol 1e-4.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from vt_slac import ENCODERS, SLAC, SequenceReplay
+from vt_slac import constants as C
+from vt_slac.algorithm import windows
+from vt_slac.synthetic import random_batch, tiny_config
+
+A, K = 2, 5
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _pair(fast: dict, plain: dict, **common):
+    """Two SLACs with identical weights whose configs differ only in the speed switches given."""
+    torch.manual_seed(0)
+    a = SLAC(tiny_config(**common, **fast), A, K)
+    b = SLAC(tiny_config(**common, **plain), A, K)
+    b.load_state_dict(a.state_dict())
+    return a, b
+
+
+def _features(slac, batch):
+    slac.eval()  # PoE: the mean, not a sample
+    with torch.no_grad():
+        return slac.encode(batch[C.IMAGES], batch[C.WRENCH], batch[C.WRENCH_HISTORY])
+
+
+def _rel_l2(x, ref):
+    return float((x - ref).norm() / ref.norm())
+
+
+@pytest.mark.parametrize("encoder", ENCODERS)
+def test_channels_last_matches_plain(encoder):
+    fast, plain = _pair({"channels_last": True}, {"channels_last": False}, encoder=encoder, bf16_autocast=False)
+    batch = random_batch(fast.config, 3, A, K, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(_features(fast, batch), _features(plain, batch), rtol=1e-4, atol=1e-5)
+    z = torch.randn(2, 3, fast.config.z1_dim + fast.config.z2_dim)
+    with torch.no_grad():
+        torch.testing.assert_close(fast.latent.decoder(z), plain.latent.decoder(z), rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("encoder", ENCODERS)
+def test_bf16_autocast_is_close_to_fp32(encoder):
+    fast, plain = _pair({"bf16_autocast": True, "bf16_decoder": True}, {"bf16_autocast": False}, encoder=encoder)
+    batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
+    assert _rel_l2(_features(fast, batch), _features(plain, batch)) < 0.05
+    fast.train(), plain.train()
+    torch.manual_seed(1)
+    fast_metrics = fast.update_model(batch)
+    torch.manual_seed(1)
+    plain_metrics = plain.update_model(batch)
+    for key in ("model/kl", "model/image_nll", "model/reward_nll", "model/alignment", "model/contact"):
+        assert fast_metrics[key] == pytest.approx(plain_metrics[key], rel=0.02, abs=1e-3), key
+
+
+@pytest.mark.parametrize("encoder", ["fusion", "concat", "vtt"])
+def test_windows_cut_after_encoding_match_windows_fed_one_by_one(encoder):
+    s, w = 4, 3
+    shared, separate = _pair({}, {}, encoder=encoder, bf16_autocast=False, seq_len=s)
+    batch = random_batch(shared.config, 2, A, K, frames=s + w, generator=torch.Generator().manual_seed(0))
+    explicit = {key: windows(value, s + 1 if key in C.FRAME_KEYS else s) for key, value in batch.items()}
+    assert explicit[C.IMAGES].shape[:2] == (2 * w, s + 1)
+    torch.manual_seed(3)
+    a = shared.update_actor_critic(batch)
+    torch.manual_seed(3)
+    b = separate.update_actor_critic(explicit)
+    assert a == pytest.approx(b, rel=1e-4, abs=1e-6)
+    for (name, p), q in zip(shared.named_parameters(), separate.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+
+
+def _replay(config, episodes=3, steps=25):
+    size = config.image_size
+    replay = SequenceReplay(200, (3, size, size), A, K, config.seq_len, seed=0)
+    rng = np.random.default_rng(0)
+
+    def obs():
+        return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
+                "wrench": (rng.normal(size=6) * 20).astype(np.float32),
+                "wrench_history": (rng.normal(size=(K, 6)) * 20).astype(np.float32)}
+
+    for _ in range(episodes):
+        replay.add_first(obs())
+        for t in range(steps):
+            replay.add(rng.uniform(-1, 1, A).astype(np.float32), float(rng.normal()), False, obs(), t == steps - 1)
+    return replay
+
+
+def test_shared_model_frames_equal_pre_step_encoder_features():
+    fast, ref = _pair({"share_model_frames": True}, {"share_model_frames": True}, encoder="fusion",
+                      bf16_autocast=False)
+    cfg = fast.config
+    assert cfg.shares_model_frames
+    replay = _replay(cfg)
+    torch.manual_seed(5)
+    fast_metrics = fast.update(replay, generator=torch.Generator().manual_seed(9))
+
+    chunk = replay.sample(cfg.model_batch_size, torch.Generator().manual_seed(9),
+                          seq_len=cfg.seq_len + cfg.ac_windows_per_sequence - 1)
+    torch.manual_seed(5)
+    before = copy.deepcopy(ref.encoder)  # the encoder as it was before the model step
+    ref_metrics = ref.update_model(chunk)
+    with torch.no_grad():
+        features = before(chunk[C.IMAGES].float() / 255, chunk[C.WRENCH], chunk[C.WRENCH_HISTORY])[0]
+    ref_metrics.update(ref.update_actor_critic(chunk, features=features))
+    assert fast_metrics == pytest.approx(ref_metrics, rel=1e-4, abs=1e-6)
+    for (name, p), q in zip(fast.named_parameters(), ref.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_plain_config_turns_every_switch_off():
+    plain = tiny_config().plain()
+    assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
+    assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
+
+
+@pytest.mark.slow
+def test_compiled_encoder_and_decoder_match_eager():
+    fast, plain = _pair({"compile": True}, {"compile": False}, encoder="fusion", bf16_autocast=False)
+    batch = random_batch(fast.config, 2, A, K, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(_features(fast, batch), _features(plain, batch), rtol=1e-4, atol=1e-5)
+    z = torch.randn(2, 5, fast.config.z1_dim + fast.config.z2_dim)
+    with torch.no_grad():
+        torch.testing.assert_close(fast._kernels["decode"](z), plain.latent.decoder(z), rtol=1e-4, atol=1e-5)
