@@ -130,6 +130,9 @@ def test_eval_prints_a_success_rate_and_writes_json(short_run, tmp_path, capsys)
     low, high = result["success_ci95"]
     assert 0 <= low <= result["success_rate"] <= high <= 1
     assert video.stat().st_size > 1000
+    import torch
+
+    assert torch.is_grad_enabled(), "vt-slac eval must not switch autograd off for the rest of the process"
 
 
 @pytest.mark.slow

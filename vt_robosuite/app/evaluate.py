@@ -26,13 +26,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
+
     from vt_robosuite.app.checkpoint import CheckpointError
+    from vt_robosuite.app.hub import HubError
 
     try:
-        return _run(args)
+        with torch.no_grad():  # scoped: callers in the same process (tests, notebooks) keep autograd
+            return _run(args)
     except (UsageError, CheckpointError) as error:
         print(f"vt-slac eval: error: {error}", file=sys.stderr)
         return 2
+    except HubError as error:
+        print(f"vt-slac eval: {error}", file=sys.stderr)
+        return 1
 
 
 def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Path, str | None]:
@@ -52,29 +59,15 @@ def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Pa
         return path, task
     if path_or_id.count("/") != 1 or path_or_id.startswith((".", "/")):
         raise UsageError(f"--policy.path {path_or_id}: no such folder, and not a Hub id of the form owner/name")
-    downloaded = _download(path_or_id, revision)
+    from vt_robosuite.app.hub import download_policy
+
+    downloaded = download_policy(path_or_id, revision=revision)
     # a policy pushed by `vt-slac push` carries its run.json: evaluate in the task it was trained on
     task = read_run_config(downloaded).task if (downloaded / RUN_FILE).is_file() else None
     return downloaded, task
 
 
-def _download(repo_id: str, revision: str | None) -> Path:
-    """Hub ids go through huggingface_hub's cache (the project's Hub helper when it provides one)."""
-    try:
-        from vt_robosuite.app import hub
-    except ImportError:
-        hub = None
-    download = getattr(hub, "download_policy", None) if hub is not None else None
-    if download is not None:
-        return Path(download(repo_id, revision=revision))
-    from huggingface_hub import snapshot_download
-
-    return Path(snapshot_download(repo_id, revision=revision, allow_patterns=["*.json", "*.safetensors", "*.md"]))
-
-
 def _run(args: argparse.Namespace) -> int:
-    import torch
-
     from vt_robosuite.app import rollout
     from vt_robosuite.app.policy_io import load_pretrained_policy
     from vt_robosuite.app.tasks import make_env, resolve_task
@@ -86,7 +79,6 @@ def _run(args: argparse.Namespace) -> int:
     task = resolve_task(args.task or trained_task or "DoorOpen-v0")
     slac = load_pretrained_policy(policy_dir, args.device)
     slac.eval()
-    torch.set_grad_enabled(False)
     camera = int(slac.config.image_size)
     env = make_env(task, train=False, camera_size=camera, occlusion=args.occlusion)
     action_dim = int(env.action_space.shape[0])
