@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--encoders", default=",".join(ENCODERS))
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5, help="timed updates per path (after warm-up)")
-    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=4,
+                        help="untimed updates first: oneDNN creates its kernels during the first 2-3 updates")
     parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
