@@ -183,7 +183,7 @@ def test_the_card_train_command_rebuilds_the_same_run_config(tmp_path):
 
     from vt_robosuite.app.run_config import build_run_config, write_run_config
 
-    overrides = ["schedule.eval_episodes=3", "slac.kl_weight=0.5", "slac.decoder_channels=[64,32,16,8]",
+    overrides = ["schedule.eval_episodes=3", "slac.kl_weight=0.5", "slac.decoder_channels=[32,16,8,8]",
                  "schedule.video=false"]
     config = build_run_config("ToyReach-v0", "concat", 3, "cpu-quick", "cpu", 900, overrides)
     run = tmp_path / "run"
