@@ -16,6 +16,7 @@ import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
 
 import argparse
 import json
+import statistics
 import os
 import time
 
@@ -96,8 +97,10 @@ def _make_pinned(task_id: str, core: int):
     return thunk
 
 
-def bench_vector(task_id: str, steps: int, n_envs: int = 2, warmup: int = 20, seed: int = 0) -> float:
-    """Env steps per second (all envs together) of an AsyncVectorEnv, worker i pinned to core i % ncpu."""
+def bench_vector(task_id: str, steps: int, n_envs: int = 2, rounds: int = 3, warmup: int = 50,
+                 seed: int = 0) -> list[float]:
+    """Env steps per second (all envs together) of an AsyncVectorEnv, worker i pinned to core i % ncpu, over
+    ``rounds`` timed runs of ``steps`` vector steps (the first runs of a fresh worker are slower: warm-up first)."""
     ncpu = os.cpu_count() or 1
     fns = [_make_pinned(task_id, i % ncpu) for i in range(n_envs)]
     venv = gym.vector.AsyncVectorEnv(fns, context="spawn")
@@ -110,11 +113,13 @@ def bench_vector(task_id: str, steps: int, n_envs: int = 2, warmup: int = 20, se
             venv.step(rng.uniform(-1, 1, shape).astype(np.float32))
 
     run(warmup)
-    t0 = time.perf_counter()
-    run(steps)
-    dt = time.perf_counter() - t0
+    rates = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        run(steps)
+        rates.append(n_envs * steps / (time.perf_counter() - t0))
     venv.close()
-    return n_envs * steps / dt
+    return rates
 
 
 def main() -> None:
@@ -142,15 +147,17 @@ def main() -> None:
         if task_id in out:
             print(f"{task_id} vs the original PyBullet benchmark ({pb:g} steps/s, quoted): {out[task_id] / pb:.1f}x")
     if not args.no_vector:
-        # One env again right before the vector env, so both see the same machine load.
-        single = bench_task("DoorOpen-v0", args.steps // 2)
+        # One env again, in the same minutes as the vector env, so both see the same machine load; medians of
+        # three runs each, since a single short run on a shared machine can be off by 30 %.
+        single = statistics.median(bench_task("DoorOpen-v0", args.steps) for _ in range(3))
         if all_cores is not None:
             os.sched_setaffinity(0, all_cores)  # the workers pin themselves; the parent only waits on pipes
-        vec = bench_vector("DoorOpen-v0", args.steps // 2)
+        vec = statistics.median(bench_vector("DoorOpen-v0", args.steps))
         out["vector_baseline_single"] = round(single, 1)
         out["vector2_steps_per_s"] = round(vec, 1)
         out["vector2_speedup"] = round(vec / single, 2)
-        print(f"AsyncVectorEnv(2) DoorOpen-v0: {vec:.1f} env steps/s = {out['vector2_speedup']:.2f}x one env", flush=True)
+        print(f"AsyncVectorEnv(2) DoorOpen-v0: {vec:.1f} env steps/s = {out['vector2_speedup']:.2f}x one env "
+              "(medians of 3 runs)", flush=True)
     print(json.dumps(out))
 
 
