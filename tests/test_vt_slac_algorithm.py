@@ -13,12 +13,7 @@ from vt_slac.synthetic import random_batch, tiny_config
 A, K = 2, 5
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _slac(**overrides):
