@@ -52,6 +52,7 @@ except ImportError:  # pragma: no cover - numba is optional for robosuite
     pass
 
 CONTACT_FORCE_THRESHOLD = 15.0  # N
+SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original benchmark's scale)
 CONTROL_FREQ = 20  # Hz
 TASK_CAMERA = "vt_taskview"
 ROBOT_PROXY_GROUP = 2  # robot collision geoms, drawn in observations

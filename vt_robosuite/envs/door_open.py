@@ -28,10 +28,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from vt_robosuite.envs.base import VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, VTManipulationEnv
 
 ANGLE_THRESHOLD = 0.58  # rad
-SUCCESS_BONUS = 25.0
 
 # Door geometry, in the door body's frame (origin on the hinge axis at the panel's mid-height, x towards the robot
 # is negative): panel spans y in [0, 2 * PANEL_HALF[1]], front face at x = -PANEL_HALF[0].

@@ -25,7 +25,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from robosuite.models.objects import BoxObject
 
-from vt_robosuite.envs.base import FreeBox, VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
 
 PEG_HALF = (0.0125, 0.0125, 0.05)
 HOLE_HALF_WIDTH = 0.0155
@@ -35,7 +35,6 @@ SUCCESS_DEPTH = 0.03
 ALIGNED_XY = 0.01
 TILT_LIMIT = 0.35
 DROP_DISTANCE = 0.06
-SUCCESS_BONUS = 25.0
 GRASP_HEIGHT = 0.035  # the grip point is this far below the peg's top
 
 

@@ -21,10 +21,9 @@ import numpy as np
 from robosuite.models.objects import BoxObject
 from robosuite.utils.placement_samplers import UniformRandomSampler
 
-from vt_robosuite.envs.base import FreeBox, VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
 
 LIFT_THRESHOLD = 0.05
-SUCCESS_BONUS = 25.0
 HALF_RANGE = (0.018, 0.026)
 
 

@@ -20,12 +20,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from robosuite.models.objects import BoxObject
 
-from vt_robosuite.envs.base import FreeBox, VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
 
 CUBE_HALF = 0.025
 TARGET_RADIUS = 0.05
 SUCCESS_RADIUS = 0.035
-SUCCESS_BONUS = 25.0
 
 
 class VTPush(VTManipulationEnv):
