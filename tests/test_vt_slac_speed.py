@@ -9,6 +9,9 @@
   same frames with the encoder as it was *before* the model step (the one difference from sampling a fresh
   batch after the model step, besides the windows being drawn from the model batch's sequences): rtol 1e-4.
 - compile: torch.compile'd encoder and decoder equal eager: rtol 1e-4.
+- fused_adam (torch's fused Adam kernel): the same weights as the per-tensor Adam after two updates: rtol 1e-4.
+- the image NLL as one squared-error kernel (always on, not a switch): the elementwise Gaussian NLL's sum and
+  gradient: rtol 1e-5.
 """
 
 import copy
@@ -126,9 +129,37 @@ def test_shared_model_frames_equal_pre_step_encoder_features():
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
 
 
+def test_fused_adam_matches_per_tensor_adam():
+    common = dict(bf16_autocast=False, channels_last=False, ac_windows_per_sequence=1, share_model_frames=False)
+    fast, plain = _pair({"fused_adam": True}, {"fused_adam": False}, **common)
+    assert fast.optimizers["model"].defaults["fused"] and not plain.optimizers["model"].defaults["fused"]
+    batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
+    for _ in range(2):
+        for slac in (fast, plain):
+            torch.manual_seed(1)  # the same reparameterisation noise for both
+            slac.update_model(batch)
+            slac.update_actor_critic(batch)
+    for (name, p), q in zip(fast.named_parameters(), plain.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_fused_image_nll_equals_elementwise_gaussian_nll():
+    from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll
+
+    x = torch.rand(3, 4, 3, 8, 8, dtype=torch.float64)
+    mean = torch.rand_like(x, requires_grad=True)
+    fused = fixed_std_gaussian_nll_sum(x, mean, 0.3)
+    (fused_grad,) = torch.autograd.grad(fused, mean)
+    reference = gaussian_nll(x, mean, 0.3).sum()
+    (reference_grad,) = torch.autograd.grad(reference, mean)
+    torch.testing.assert_close(fused, reference, rtol=1e-5, atol=0)
+    torch.testing.assert_close(fused_grad, reference_grad, rtol=1e-5, atol=1e-8)
+
+
 def test_plain_config_turns_every_switch_off():
     plain = tiny_config().plain()
     assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
+    assert not plain.fused_adam
     assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
 
 

@@ -29,7 +29,7 @@ from vt_slac import constants as C
 from vt_slac.actor_critic import Actor, TwinCritic
 from vt_slac.config import SlacConfig
 from vt_slac.encoders import contact_labels, make_encoder
-from vt_slac.latent_model import LatentModel, gaussian_kl, gaussian_nll
+from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_kl, gaussian_nll
 from vt_slac.replay import SequenceReplay
 
 
@@ -148,11 +148,12 @@ class SLAC(nn.Module):
         critic_params = list(self.critic.parameters())
         if cfg.critic_grad_to_encoder:
             critic_params += list(self.encoder.parameters())
+        adam = lambda params, lr: torch.optim.Adam(params, lr=lr, fused=cfg.fused_adam or None)  # noqa: E731
         self.optimizers = {
-            "model": torch.optim.Adam([*self.encoder.parameters(), *self.latent.parameters()], lr=cfg.lr_model),
-            "critic": torch.optim.Adam(critic_params, lr=cfg.lr_critic),
-            "actor": torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor),
-            "alpha": torch.optim.Adam([self.log_alpha], lr=cfg.lr_alpha),
+            "model": adam([*self.encoder.parameters(), *self.latent.parameters()], cfg.lr_model),
+            "critic": adam(critic_params, cfg.lr_critic),
+            "actor": adam(self.actor.parameters(), cfg.lr_actor),
+            "alpha": adam([self.log_alpha], cfg.lr_alpha),
         }
         # the heavy conv/transformer parts, optionally compiled; kept outside the module tree so state_dict
         # keys do not depend on the switch
@@ -184,7 +185,7 @@ class SLAC(nn.Module):
     def encode(self, images: torch.Tensor, wrench: torch.Tensor, wrench_history: torch.Tensor) -> torch.Tensor:
         """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D), with the speed switches."""
         with self._autocast():
-            feature = self._kernels["encode"](images.float().div_(255.0), wrench, wrench_history)[0]
+            feature = self._kernels["encode"](torch.div(images, 255.0), wrench, wrench_history)[0]
         return feature.float()
 
     # --- 1. model step ----------------------------------------------------------------------------------------
@@ -195,7 +196,7 @@ class SLAC(nn.Module):
     def _update_model(self, batch: dict, extra_features: bool):
         cfg, s = self.config, self.config.seq_len
         images_u8 = batch[C.IMAGES]
-        images = images_u8[:, : s + 1].float().div_(255.0)
+        images = torch.div(images_u8[:, : s + 1], 255.0)  # uint8 -> float32 in [0, 1], one pass
         wrench, history = batch[C.WRENCH][:, : s + 1], batch[C.WRENCH_HISTORY][:, : s + 1]
         actions, rewards = batch[C.ACTIONS][:, :s], batch[C.REWARDS][:, :s]
         b = images.shape[0]
@@ -223,7 +224,7 @@ class SLAC(nn.Module):
         # sums over latent dims / pixels and time, means over the batch (as in SLAC)
         losses = {
             "kl": gaussian_kl(z1_mean, z1_std, prior_mean, prior_std).sum(-1).mean(0).sum(),
-            "image_nll": gaussian_nll(images, image_mean.float(), cfg.decoder_std).sum((2, 3, 4)).mean(0).sum(),
+            "image_nll": fixed_std_gaussian_nll_sum(images, image_mean.float(), cfg.decoder_std) / b,
             "reward_nll": gaussian_nll(rewards, reward_mean, reward_std).sum(-1).mean(0).sum(),
             "alignment": 0.5 * (F.binary_cross_entropy_with_logits(align.float(), torch.ones_like(align, dtype=torch.float32))
                                 + F.binary_cross_entropy_with_logits(align_neg.float(),

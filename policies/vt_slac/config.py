@@ -81,6 +81,7 @@ class SlacConfig:
     # ac_batch_size == model_batch_size * ac_windows_per_sequence.
     share_model_frames: bool = True
     compile: bool = False  # torch.compile the encoder and decoder
+    fused_adam: bool = True  # torch's fused Adam kernel: one pass over all parameters instead of a loop per tensor
 
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> None:
@@ -148,7 +149,7 @@ class SlacConfig:
     def plain(self) -> "SlacConfig":
         """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
         return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
-                             "compile": False,
+                             "compile": False, "fused_adam": False,
                              "ac_windows_per_sequence": 1, "share_model_frames": False})
 
     def to_dict(self) -> dict:

@@ -55,6 +55,16 @@ def gaussian_nll(x, mean, std) -> torch.Tensor:
     return 0.5 * ((x - mean) / std).pow(2) + log_std + 0.5 * math.log(2 * math.pi)
 
 
+def fixed_std_gaussian_nll_sum(x: torch.Tensor, mean: torch.Tensor, std: float) -> torch.Tensor:
+    """``gaussian_nll(x, mean, std).sum()`` for a fixed float std, as one fused squared-error kernel.
+
+    The image decoder's NLL covers ~2M pixels per update; the elementwise form makes six full-size passes forward
+    and as many backward, which cost more than the decoder's last transposed convolution.
+    """
+    constant = x.numel() * (math.log(std) + 0.5 * math.log(2 * math.pi))
+    return F.mse_loss(mean, x, reduction="sum") * (0.5 / std**2) + constant
+
+
 def decoder_sizes(image_size: int, upsamplings: int) -> list[int]:
     """Map sizes from the first decoder map to the image, each about twice the previous one."""
     sizes = [image_size]

@@ -39,7 +39,10 @@ class ConvTrunk(nn.Module):
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         """(N, 3, H, W) float -> (N, out_dim)."""
         if self.channels_last:
-            images = images.contiguous(memory_format=torch.channels_last)
+            # one copy into the layout and the dtype the first conv runs in (under autocast it would cast again)
+            dtype = torch.get_autocast_dtype(images.device.type) if torch.is_autocast_enabled(images.device.type) \
+                else images.dtype
+            images = images.to(dtype, memory_format=torch.channels_last)
         # reshape, not view: a channels_last map is not contiguous in NCHW order
         return self.net(images).reshape(images.shape[0], -1)
 
