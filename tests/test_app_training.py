@@ -158,6 +158,53 @@ def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
     assert loaded.replay_state["size"] == counters["env_steps"] + counters["episodes"] + 1
 
 
+def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, monkeypatch):
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    run_dir = tmp_path / "wb"
+    assert train("--out", str(run_dir), "--steps", "100", "--wandb", *SETS, "--set", "video=false") == 0
+    assert train("--resume", str(run_dir), "--steps", "150") == 0
+    runs = sorted((run_dir / "wandb").glob("offline-run-*"))
+    assert len(runs) == 2, runs
+    ids = {p.name.split("-", 3)[-1] for p in runs}  # offline-run-<time>-<run id>
+    assert len(ids) == 1, f"the resume started another wandb run: {runs}"
+    for run in runs:
+        (log,) = run.glob("run-*.wandb")
+        assert log.stat().st_size > 1000  # the history records of the logged scalars
+
+
+@pytest.mark.slow
+def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
+    """SIGKILL gives the trainer no chance to save: a resume restarts from the last complete checkpoint, which is
+    at most checkpoint_every_steps behind the furthest step the killed run had logged, and finishes the run."""
+    run_dir = tmp_path / "killed"
+    command = [sys.executable, "-m", "vt_robosuite.app.cli", "train", "--task", "ToyReach-v0", "--no-progress",
+               "--threads", "1", "--out", str(run_dir), "--steps", "100000", *SETS, "--set", "video=false"]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 180
+    checkpoints = run_dir / "checkpoints"
+    # past the first two periodic checkpoints (every 100 steps), then kill at an arbitrary moment
+    while not (checkpoints / "step_000000300").exists() and time.monotonic() < deadline:
+        assert process.poll() is None, "training exited before it was killed"
+        time.sleep(0.1)
+    time.sleep(0.37)
+    process.kill()
+    process.wait(timeout=30)
+    assert process.returncode == -signal.SIGKILL
+
+    logged = max(int(r["env_steps"]) for r in read_csv(run_dir / "train_episodes.csv"))
+    loaded = ckpt.load_checkpoint(run_dir)  # the newest *complete* checkpoint, verified against its manifest
+    saved = loaded.trainer_state["counters"]["env_steps"]
+    assert saved >= 300 and logged - saved <= 100, (saved, logged)
+
+    assert train("--resume", str(run_dir), "--steps", str(saved + 100)) == 0
+    counters = _counters(run_dir)
+    assert counters["env_steps"] == saved + 100 and counters["sessions"] == 2
+    rows = [int(r["env_steps"]) for r in read_csv(run_dir / "train_episodes.csv")]
+    assert rows == sorted(rows) and len(rows) == len(set(rows)), "rows past the checkpoint were not dropped"
+
+
 @pytest.mark.slow
 def test_compare_draws_the_grid_plot_and_table(tmp_path):
     out = tmp_path / "grid"

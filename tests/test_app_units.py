@@ -35,6 +35,23 @@ def test_unknown_names_list_the_valid_ones(flag, value, listed, capsys, tmp_path
     assert not (tmp_path / "run").exists()
 
 
+def test_unavailable_device_and_missing_wandb_are_usage_errors(capsys, tmp_path, monkeypatch):
+    import importlib.util
+
+    import torch
+
+    assert main(["train", "--device", "tpu", "--out", str(tmp_path / "run")]) == 2
+    assert "expected cpu, cuda or cuda:N" in capsys.readouterr().err
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert main(["train", "--device", "cuda", "--out", str(tmp_path / "run")]) == 2
+    assert "CUDA is not available" in capsys.readouterr().err
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "wandb" else real_find_spec(name, *a))
+    assert main(["train", "--wandb", "--out", str(tmp_path / "run")]) == 2
+    assert "wandb is not installed" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
 def test_overrides_are_typed_and_checked():
     config = build_run_config("ToyReach-v0", "concat", 3, "cpu-quick", "cpu", steps=500,
                               overrides=["eval_episodes=7", "slac.gamma=0.9", "conv_channels=4,8,8,8",

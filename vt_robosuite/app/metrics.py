@@ -73,11 +73,13 @@ class RunLogger:
         self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=resume_env_steps)
         self.wandb = None
         if use_wandb:
-            try:
-                import wandb
-            except ImportError:
-                raise RuntimeError("--wandb was given but wandb is not installed (uv pip install wandb)") from None
-            self.wandb = wandb.init(project="vt-robosuite", name=run_name, config=config, resume="allow",
+            import hashlib
+
+            import wandb  # vt-slac train checks it is installed before the run folder is made
+
+            # a stable id per run folder: a resume (after a crash too) continues the same wandb run
+            run_id = f"{run_dir.name}-{hashlib.sha1(str(run_dir.resolve()).encode()).hexdigest()[:8]}"
+            self.wandb = wandb.init(project="vt-robosuite", name=run_name, id=run_id, config=config, resume="allow",
                                     dir=str(run_dir))
 
     def scalars(self, prefix: str, values: dict, step: int) -> None:

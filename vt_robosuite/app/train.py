@@ -73,6 +73,7 @@ def _run(args: argparse.Namespace) -> int:
         if args.device is not None:
             config.device = args.device
         _check_device(config.device)
+        _check_wandb(config.wandb)
         loaded = ckpt.load_checkpoint(checkpoint, device=config.device)
         write_run_config(config, run_dir)
         trainer = Trainer(config, run_dir, resume=loaded, progress=not args.no_progress)
@@ -85,6 +86,7 @@ def _run(args: argparse.Namespace) -> int:
         args.device or "cpu", args.steps, args.overrides, args.wandb,
     )
     _check_device(config.device)
+    _check_wandb(config.wandb)
     run_dir = args.out or default_run_dir(config)
     if (run_dir / "run.json").exists():
         raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
@@ -100,6 +102,15 @@ def auto_threads() -> int:
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(cores, round(cores - os.getloadavg()[0])))
+
+
+def _check_wandb(wanted: bool) -> None:
+    """Before the run folder exists: a missing wandb is a usage error, not a traceback after set-up."""
+    import importlib.util
+
+    if wanted and importlib.util.find_spec("wandb") is None:
+        raise UsageError("--wandb: wandb is not installed in this environment (add it: uv add wandb, or uv run "
+                         "--with wandb vt-slac train ...)")
 
 
 def _check_device(device: str) -> None:
