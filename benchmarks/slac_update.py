@@ -1,8 +1,11 @@
 """Seconds per full SLAC update (model + alignment + contact + critic + actor + alpha + Polyak) per encoder, CPU.
 
 Runs the default config (the speed switches on) and the plain fp32 path side by side in one process, with
-parameter counts and forward MFLOPs per frame (torch.utils.flop_counter). The last line is one JSON object
-``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...}, ...}``.
+parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and a
+floor: that update's FLOPs at the bf16 matmul rate this CPU sustains (measured first), the time no implementation
+of the same math would beat by much here. The last line is one JSON object
+``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...,
+"update_gflop": ..., "floor_s": ...}, ...}``.
 
     uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
     uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
@@ -62,6 +65,26 @@ def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
     return counter.get_total_flops() / frames / 1e6
 
 
+def update_gflop(slac: SLAC, replay: SequenceReplay) -> float:
+    """FLOPs of one whole update, forward and backward (torch.utils.flop_counter counts the backward ops too)."""
+    with FlopCounterMode(display=False) as counter:
+        slac.update(replay)
+    return counter.get_total_flops() / 1e9
+
+
+def bf16_matmul_gflops(threads: int) -> float:
+    """What this CPU sustains on a large bf16 matmul (VTT-block sized): the ceiling for any update's FLOP rate."""
+    a, b = torch.randn(11520, 384, dtype=torch.bfloat16), torch.randn(384, 1536, dtype=torch.bfloat16)
+    for _ in range(3):
+        a @ b
+    times = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        a @ b
+        times.append(time.perf_counter() - t0)
+    return 2 * 11520 * 384 * 1536 / statistics.median(times) / 1e9
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--encoders", default=",".join(ENCODERS))
@@ -83,9 +106,11 @@ def main(argv: list[str] | None = None) -> int:
             overrides[key] = value
     action_dim, history_len = 3, 25
     results = {}
-    print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}")
-    header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'fast s':>8} {'cpu s':>7} {'plain s':>8} "
-              f"{'speedup':>8} {'ref s':>8} {'vs ref':>7} {'target':>7}")
+    peak = bf16_matmul_gflops(args.threads)
+    print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}; "
+          f"bf16 matmul peak {peak:.0f} GFLOP/s (floor s = an update's GFLOP at that rate)")
+    header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
+              f"{'cpu s':>7} {'plain s':>8} {'speedup':>8} {'ref s':>8} {'vs ref':>7} {'target':>7}")
     print(header)
     for name in args.encoders.split(","):
         torch.manual_seed(0)
@@ -111,13 +136,17 @@ def main(argv: list[str] | None = None) -> int:
             "params": sum(p.numel() for p in fast.parameters() if p.requires_grad),
             "encoder_params": sum(p.numel() for p in fast.encoder.parameters()),
             "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),
+            "update_gflop": round(update_gflop(fast, replay), 3),
         }
+        row["floor_s"] = round(row["update_gflop"] / peak, 4)
+        row["bf16_matmul_gflops"] = round(peak, 1)
         if "plain" in wall:
             row["plain_update_s"] = round(statistics.median(wall["plain"]), 4)
             row["speedup"] = round(row["plain_update_s"] / row["update_s"], 2)
         ref = sum(REFERENCE_S[name]) if name in REFERENCE_S else None
         results[name] = row
-        print(f"{name:8} {row['params']:>9} {row['mflops_per_frame']:>9.1f} {row['update_s']:>8.3f} "
+        print(f"{name:8} {row['params']:>9} {row['mflops_per_frame']:>9.1f} {row['update_gflop']:>9.1f} "
+              f"{row['floor_s']:>8.3f} {row['update_s']:>8.3f} "
               f"{row['cpu_s']:>7.3f} {row.get('plain_update_s', float('nan')):>8.3f} "
               f"{row.get('speedup', float('nan')):>8.2f} {ref if ref else float('nan'):>8.2f} "
               f"{(ref / row['update_s']) if ref else float('nan'):>7.2f} {TARGET_S.get(name, float('nan')):>7.2f}",

@@ -171,3 +171,23 @@ def test_compiled_encoder_and_decoder_match_eager():
     z = torch.randn(2, 5, fast.config.z1_dim + fast.config.z2_dim)
     with torch.no_grad():
         torch.testing.assert_close(fast._kernels["decode"](z), plain.latent.decoder(z), rtol=1e-4, atol=1e-5)
+
+
+def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "slac_update.py"
+    out = subprocess.run(
+        [sys.executable, str(script), "--encoders", "fusion,vtt", "--threads", "1", "--warmup", "1", "--repeats", "1",
+         "--set", "image_size=28", "vtt_patch_size=14", "vtt_depth=1", "vtt_width=32", "vtt_heads=2",
+         "conv_channels=(4,8)", "model_batch_size=2", "ac_batch_size=16", "seq_len=2", "feature_dim=16",
+         "z2_dim=16", "latent_hidden_dim=16", "ac_hidden_dim=16"],
+        capture_output=True, text=True, timeout=300, check=True).stdout
+    results = json.loads(out.strip().splitlines()[-1])
+    for name in ("fusion", "vtt"):
+        row = results[name]
+        assert row["update_s"] > 0 and row["plain_update_s"] > 0 and row["params"] > 0
+        assert row["update_gflop"] > 0 and 0 < row["floor_s"] < row["update_s"]
