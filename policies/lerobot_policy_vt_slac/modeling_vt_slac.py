@@ -5,11 +5,11 @@ Nothing of SLAC is re-implemented here. The policy only translates:
 * LeRobot batches (`observation.images.<camera>` float in [0, 1], `observation.wrench`, `observation.wrench_history`,
   `action`, `next.reward`, windows of S + 1 frames) <-> the core's batch (`vt_slac.constants`);
 * LeRobot's training loop (one optimizer, `loss.backward()`, `optimizer.step()`, then `policy.update()`) <-> the
-  core's update steps, which compute SLAC's four losses and hand each to its own optimizer (`SLAC.optimizers`).
-  `forward` runs those update steps with the optimizers replaced by `_DeferredStep`s that keep, for each loss, the
-  gradient it gives its own parameters and change no weight. It returns a loss whose gradient is exactly those
-  per-group gradients, so LeRobot's optimizer (parameter groups with the core's learning rates, from
-  `get_optim_params`) takes the steps and `update()` moves the target critics.
+  core's four losses. The core's loss functions (`SLAC.model_losses`, `SLAC.actor_critic_losses`) give each loss
+  gradient only on the parameters its own core optimizer steps, so `forward` returns their sum: one backward
+  gives every parameter group exactly its own loss's gradient. LeRobot's optimizer (parameter groups with the
+  core's learning rates, from `get_optim_params`) takes the step and `update()` moves the target critics. Unlike
+  the core's sequential update, all four losses see the weights before the step (one batch, one step).
 * the per-episode observation / action history for acting: `vt_slac.ObservationHistory`, one per environment.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import log_model_loading_keys
@@ -27,7 +27,7 @@ from safetensors.torch import load_file
 
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
 from vt_slac import constants as C
-from vt_slac.algorithm import SLAC, ObservationHistory
+from vt_slac.algorithm import SLAC, ObservationHistory, check_finite
 
 
 def to_uint8_images(images: Tensor) -> Tensor:
@@ -35,30 +35,6 @@ def to_uint8_images(images: Tensor) -> Tensor:
     if images.dtype == torch.uint8:
         return images
     return images.mul(255.0).round_().clamp_(0, 255).to(torch.uint8)
-
-
-class _DeferredStep:
-    """Stands in for one of the core's optimizers while `forward` runs the core's update steps.
-
-    The core calls `zero_grad()`, `loss.backward()`, `step()` for each of its losses. Here `zero_grad` clears every
-    gradient of the module (so what backward leaves next belongs to this loss alone) and `step` adds the gradient on
-    this optimizer's own parameters to `collected`, dropping what the loss left elsewhere (e.g. the actor loss's
-    gradient on the critics), exactly as separate optimizers would ignore it. No weight changes.
-    """
-
-    def __init__(self, own: list[nn.Parameter], everything: list[nn.Parameter], collected: dict):
-        self.own, self.everything, self.collected = own, everything, collected
-
-    def zero_grad(self, set_to_none: bool = True) -> None:
-        for p in self.everything:
-            p.grad = None
-
-    def step(self) -> None:
-        for p in self.own:
-            if p.grad is not None:
-                previous = self.collected.get(p)
-                self.collected[p] = p.grad if previous is None else previous + p.grad
-                p.grad = None
 
 
 class VTSlacPolicy(PreTrainedPolicy):
@@ -210,41 +186,24 @@ class VTSlacPolicy(PreTrainedPolicy):
         return core, n_valid
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        """SLAC's model loss and actor-critic losses on a batch of windows; gradients as the core's optimizers
-        would see them, weights unchanged (LeRobot's optimizer steps, `update()` moves the target critics)."""
+        """SLAC's model loss plus its actor-critic losses on a batch of windows; the gradient of the sum gives each
+        core parameter group its own loss's gradient. No weight changes (LeRobot's optimizer steps, `update()`
+        moves the target critics)."""
         if reduction != "mean":
             raise ValueError(f"vt_slac computes batch-mean losses only, got reduction={reduction!r}")
         core, n_windows = self.core_batch(batch)
         slac = self.slac
-        everything = list(slac.parameters())
-        collected: dict[nn.Parameter, Tensor] = {}
-        real_optimizers = slac.optimizers
-        slac.optimizers = {
-            name: _DeferredStep([p for g in opt.param_groups for p in g["params"]], everything, collected)
-            for name, opt in real_optimizers.items()
-        }
-        # the core's actor-critic step also moves the target critics and counts the update: that is update()'s job
-        target_before = [p.detach().clone() for p in slac.critic_target.parameters()]
-        updates_before = slac.num_updates.clone()
-        try:
-            with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
-                metrics = slac.update_model(core)
-                metrics.update(slac.update_actor_critic(core))
-        finally:
-            slac.optimizers = real_optimizers
-            with torch.no_grad():
-                for p, before in zip(slac.critic_target.parameters(), target_before):
-                    p.copy_(before)
-                slac.num_updates.copy_(updates_before)
-            for p in everything:
-                p.grad = None
-
-        total = sum(metrics[k] for k in ("model/model_loss", "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"))
-        loss = torch.tensor(total, device=slac.device)
-        if torch.is_grad_enabled() and collected:
-            # value: the sum of the four losses; gradient w.r.t. each parameter: the collected one
-            surrogate = sum((p * g.detach()).sum() for p, g in collected.items())
-            loss = loss + surrogate - surrogate.detach()
+        with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
+            model, metrics, features = slac.model_losses(core)
+            # the actor-critic step reads the model pass's features (no second encoding); they carry the critic's
+            # gradient to the encoder only with critic_grad_to_encoder, as in the core
+            features = features if slac.config.critic_grad_to_encoder else features.detach()
+            actor_critic = slac.actor_critic_losses(core, features)
+        losses = {**{f"model/{k}": v for k, v in model.items()}, **{f"ac/{k}": v for k, v in actor_critic.items()}}
+        check_finite(losses, int(slac.num_updates))
+        loss = losses["model/model_loss"] + sum(actor_critic.values())
+        metrics.update({k: float(v.detach()) for k, v in losses.items()})
+        metrics["ac/alpha"] = float(slac.alpha.detach())
         metrics["windows"] = n_windows
         return loss, metrics
 

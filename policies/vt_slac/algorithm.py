@@ -17,6 +17,7 @@ of each of those sequences and reuses its features (computed once, before the mo
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 
@@ -129,6 +130,19 @@ def windows(x: torch.Tensor, length: int) -> torch.Tensor:
     return w.movedim(-1, 2).flatten(0, 1)
 
 
+@contextlib.contextmanager
+def frozen(module: nn.Module):
+    """Gradients flow through ``module`` to its inputs but not into its weights (requires_grad off, then back)."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
 class SLAC(nn.Module):
     def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int):
         super().__init__()
@@ -194,6 +208,21 @@ class SLAC(nn.Module):
         return self._update_model(self._prepare(batch), extra_features=False)[0]
 
     def _update_model(self, batch: dict, extra_features: bool):
+        losses, metrics, features = self.model_losses(batch, extra_features, prepared=True)
+        check_finite(losses, int(self.num_updates))
+        self._step("model", losses["model_loss"])
+        metrics = {**{f"model/{k}": float(v.detach()) for k, v in losses.items()}, **metrics}
+        return metrics, (features.detach() if extra_features else None)
+
+    def model_losses(self, batch: dict, extra_features: bool = False, prepared: bool = False):
+        """The model loss and its terms on the first S+1 frames of each sequence; no optimizer step.
+
+        Returns (losses, metrics, features): ``losses`` maps each term and ``model_loss`` (their weighted sum) to a
+        tensor with gradient to the encoder and latent model; ``features`` (B, S+1, D) are the encoder features of
+        those frames, with gradient, and with ``extra_features`` the features (no gradient) of the sequence's
+        further frames are appended: (B, T, D), for the actor-critic step.
+        """
+        batch = batch if prepared else self._prepare(batch)
         cfg, s = self.config, self.config.seq_len
         images_u8 = batch[C.IMAGES]
         images = torch.div(images_u8[:, : s + 1], 255.0)  # uint8 -> float32 in [0, 1], one pass
@@ -222,6 +251,7 @@ class SLAC(nn.Module):
         reward_mean, reward_std = self.latent.reward(z[:, :-1], actions, z[:, 1:])
 
         # sums over latent dims / pixels and time, means over the batch (as in SLAC)
+        labels = contact_labels(wrench, cfg.contact_threshold)
         losses = {
             "kl": gaussian_kl(z1_mean, z1_std, prior_mean, prior_std).sum(-1).mean(0).sum(),
             "image_nll": fixed_std_gaussian_nll_sum(images, image_mean.float(), cfg.decoder_std) / b,
@@ -229,30 +259,51 @@ class SLAC(nn.Module):
             "alignment": 0.5 * (F.binary_cross_entropy_with_logits(align.float(), torch.ones_like(align, dtype=torch.float32))
                                 + F.binary_cross_entropy_with_logits(align_neg.float(),
                                                                      torch.zeros_like(align_neg, dtype=torch.float32))),
-            "contact": F.binary_cross_entropy_with_logits(contact.float(), contact_labels(wrench, cfg.contact_threshold)),
+            "contact": F.binary_cross_entropy_with_logits(contact.float(), labels),
         }
-        total = (cfg.kl_weight * losses["kl"] + losses["image_nll"] + losses["reward_nll"]
-                 + cfg.alignment_loss_weight * losses["alignment"] + cfg.contact_loss_weight * losses["contact"])
-        losses["model_loss"] = total
-        check_finite(losses, int(self.num_updates))
-        self._step("model", total)
-
-        metrics = {f"model/{k}": float(v.detach()) for k, v in losses.items()}
+        losses["model_loss"] = (cfg.kl_weight * losses["kl"] + losses["image_nll"] + losses["reward_nll"]
+                                + cfg.alignment_loss_weight * losses["alignment"]
+                                + cfg.contact_loss_weight * losses["contact"])
         with torch.no_grad():
-            metrics["model/alignment_accuracy"] = float(0.5 * ((align > 0).float().mean() + (align_neg < 0).float().mean()))
-            labels = contact_labels(wrench, cfg.contact_threshold)
-            metrics["model/contact_accuracy"] = float(((contact > 0).float() == labels).float().mean())
-        features = None
-        if extra_features:
-            features = feature.detach() if extra is None else torch.cat([feature.detach(), extra], dim=1)
-        return metrics, features
+            metrics = {
+                "model/alignment_accuracy": float(0.5 * ((align > 0).float().mean() + (align_neg < 0).float().mean())),
+                "model/contact_accuracy": float(((contact > 0).float() == labels).float().mean()),
+            }
+        features = feature if extra is None else torch.cat([feature, extra], dim=1)
+        return losses, metrics, features
 
     # --- 2. actor-critic step ------------------------------------------------------------------------------
     def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, float]:
         """SAC on the latent. ``batch`` holds sequences of T >= S+1 frames; each is cut into its T-S windows of
         S+1 frames (T = S+1: one window per sequence). ``features`` (B, T, D): precomputed encoder features of
         the batch's frames (then the encoder is not run)."""
-        batch = self._prepare(batch)
+        x = self._actor_critic_inputs(self._prepare(batch), features)
+        step = int(self.num_updates)
+        critic_loss, q1 = self._critic_loss(x)
+        check_finite({"critic_loss": critic_loss}, step)
+        self._step("critic", critic_loss)
+        # actor and temperature, against the just-updated critics
+        actor_loss, alpha_loss, log_pi = self._actor_and_alpha_losses(x)
+        check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
+        self._step("actor", actor_loss)
+        self._step("alpha", alpha_loss)
+        self.soft_update_targets()
+        self.num_updates += 1
+        values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
+                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean()}
+        return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
+
+    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Critic, actor and temperature losses of one actor-critic step, all against the current critics, with
+        no optimizer step. Each loss has gradient only on the parameters its own optimizer steps (the actor loss
+        reaches the actor, not the critics it is scored by), so their sum trains all three groups at once."""
+        x = self._actor_critic_inputs(self._prepare(batch), features)
+        critic_loss, _ = self._critic_loss(x)
+        actor_loss, alpha_loss, _ = self._actor_and_alpha_losses(x)
+        return {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
+
+    def _actor_critic_inputs(self, batch: dict, features: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """Windows of S+1 features and S actions, the posterior latents at the last two steps, reward and done."""
         cfg, s = self.config, self.config.seq_len
         if features is None:
             with torch.set_grad_enabled(cfg.critic_grad_to_encoder):
@@ -262,43 +313,43 @@ class SLAC(nn.Module):
                              f"{(*batch[C.IMAGES].shape[:2], cfg.feature_dim)}")
         feats = windows(features, s + 1)  # (N, S+1, D)
         acts = windows(batch[C.ACTIONS], s)  # (N, S, A)
-        reward = windows(batch[C.REWARDS], s)[:, -1]  # (N, 1): the last transition of each window
-        done = windows(batch[C.DONES], s)[:, -1]
-
-        with torch.set_grad_enabled(cfg.critic_grad_to_encoder):
+        # With critic_grad_to_encoder the TD loss reaches the encoder through the posterior, but the posterior's own
+        # weights belong to the model loss: frozen here so that no stray gradient lands on them.
+        with torch.set_grad_enabled(cfg.critic_grad_to_encoder), frozen(self.latent):
             _, _, z1, z2 = self.latent.posterior(feats, acts)
         z = torch.cat([z1, z2], dim=-1)
-        z_now, z_next, action = z[:, -2], z[:, -1].detach(), acts[:, -1]
-        feats = feats.detach()  # the actor never trains the encoder
-        alpha = self.alpha.detach()
+        return {
+            "feats": feats.detach(),  # the actor never trains the encoder
+            "acts": acts,
+            "z_now": z[:, -2] if cfg.critic_grad_to_encoder else z[:, -2].detach(),
+            "z_next": z[:, -1].detach(),
+            "reward": windows(batch[C.REWARDS], s)[:, -1],  # (N, 1): the last transition of each window
+            "done": windows(batch[C.DONES], s)[:, -1],
+        }
 
-        # critic: soft TD target from the target critics at the next latent
+    def _critic_loss(self, x: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Twin-critic TD loss against the soft target from the target critics at the next latent."""
+        feats, acts = x["feats"], x["acts"]
         with torch.no_grad():
             next_action, next_log_pi = self.actor.sample(feats[:, 1:], acts[:, 1:])
-            next_q = torch.min(*self.critic_target(z_next, next_action)) - alpha * next_log_pi
-            target_q = reward + (1.0 - done) * cfg.gamma * next_q
-        q1, q2 = self.critic(z_now if cfg.critic_grad_to_encoder else z_now.detach(), action)
-        critic_loss = (q1 - target_q).pow(2).mean() + (q2 - target_q).pow(2).mean()
-        step = int(self.num_updates)
-        check_finite({"critic_loss": critic_loss}, step)
-        self._step("critic", critic_loss)
+            next_q = torch.min(*self.critic_target(x["z_next"], next_action)) - self.alpha * next_log_pi
+            target_q = x["reward"] + (1.0 - x["done"]) * self.config.gamma * next_q
+        q1, q2 = self.critic(x["z_now"], acts[:, -1])
+        return (q1 - target_q).pow(2).mean() + (q2 - target_q).pow(2).mean(), q1
 
-        # actor and temperature, against the just-updated critics
-        pi_action, log_pi = self.actor.sample(feats[:, :-1], acts[:, :-1])
-        q_pi = torch.min(*self.critic(z_now.detach(), pi_action))
-        actor_loss = (alpha * log_pi - q_pi).mean()
+    def _actor_and_alpha_losses(self, x: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        pi_action, log_pi = self.actor.sample(x["feats"][:, :-1], x["acts"][:, :-1])
+        with frozen(self.critic):  # the actor is scored by the critics, it does not train them
+            q_pi = torch.min(*self.critic(x["z_now"].detach(), pi_action))
+        actor_loss = (self.alpha.detach() * log_pi - q_pi).mean()
         alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
-        check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
-        self._step("actor", actor_loss)
-        self._step("alpha", alpha_loss)
+        return actor_loss, alpha_loss, log_pi
 
-        with torch.no_grad():
-            target, online = list(self.critic_target.parameters()), list(self.critic.parameters())
-            torch._foreach_lerp_(target, online, cfg.tau)  # Polyak: target += tau * (online - target)
-        self.num_updates += 1
-        values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
-                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": reward.mean()}
-        return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
+    @torch.no_grad()
+    def soft_update_targets(self) -> None:
+        """Polyak: target += tau * (online - target)."""
+        target, online = list(self.critic_target.parameters()), list(self.critic.parameters())
+        torch._foreach_lerp_(target, online, self.config.tau)
 
     def _step(self, name: str, loss: torch.Tensor) -> None:
         """Backward ``loss`` and step the optimizer ``name`` (its own parameters' gradients reset first)."""
