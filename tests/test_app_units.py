@@ -52,6 +52,19 @@ def test_unavailable_device_and_missing_wandb_are_usage_errors(capsys, tmp_path,
     assert not (tmp_path / "run").exists()
 
 
+def test_every_encoder_builds_under_every_preset_and_bad_core_fields_are_usage_errors(capsys, tmp_path):
+    from vt_slac import SlacConfig
+
+    for preset in ("cpu-quick", "paper"):
+        for encoder in ("fusion", "vtt", "poe", "concat"):
+            config = build_run_config("DoorOpen-v0", encoder, 0, preset, "cpu")
+            SlacConfig.from_dict(dict(config.slac))  # the core accepts what the app resolved
+    assert main(["train", "--encoder", "vtt", "--set", "image_size=84", "--set", "vtt_patch_size=16",
+                 "--out", str(tmp_path / "run")]) == 2
+    assert "multiple of vtt_patch_size=16" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
 def test_overrides_are_typed_and_checked():
     config = build_run_config("ToyReach-v0", "concat", 3, "cpu-quick", "cpu", steps=500,
                               overrides=["eval_episodes=7", "slac.gamma=0.9", "conv_channels=4,8,8,8",

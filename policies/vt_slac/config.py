@@ -69,7 +69,7 @@ class SlacConfig:
     lr_alpha: float = 3e-4
 
     # --- speed switches (each has a test that it matches the plain fp32 path) -------------------------------
-    bf16_autocast: bool = True  # encoder matmuls/convs in bfloat16 (CPU AVX-512 bf16 / AMX)
+    bf16_autocast: bool = True  # encoder matmuls/convs in bfloat16 (AVX-512 BF16, AMX where the CPU has it)
     bf16_decoder: bool = False  # the decoder too: slower on CPU for narrow transposed convs, faster on GPUs
     channels_last: bool = True  # NHWC memory format for the conv stacks
     # the actor-critic batch is ac_batch_size // ac_windows_per_sequence sampled sequences of

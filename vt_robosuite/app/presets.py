@@ -63,7 +63,8 @@ def _cpu_quick(task: str) -> Schedule:
         replay_capacity=8_000,
         camera_size=64,
         time_budget_s=870.0,
-        slac_overrides={"model_batch_size": 8, "ac_batch_size": 64},
+        # vtt: 16-px patches tile the 64-px image (4x4 = 16 image tokens; the paper's 14-px patches need 84 or 56)
+        slac_overrides={"model_batch_size": 8, "ac_batch_size": 64, "vtt_patch_size": 16},
     )
 
 

@@ -108,6 +108,12 @@ def validate(config: RunConfig) -> None:
             raise UsageError(f"{name} must be >= 0, got {getattr(s, name)}")
     if config.slac.get("encoder", config.encoder) != config.encoder:
         raise UsageError(f"--set encoder={config.slac['encoder']} conflicts with --encoder {config.encoder}; use --encoder")
+    from vt_slac.config import SlacConfig
+
+    try:  # the learning core's own checks, before anything is written
+        SlacConfig.from_dict(dict(config.slac))
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"{error} (change it with --set FIELD=VALUE)") from None
 
 
 def override_keys(config: RunConfig) -> list[str]:
