@@ -4,7 +4,6 @@ import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
 
 import os
 
-import numpy as np
 import pytest
 
 from vt_robosuite.envs.experts import make_expert
