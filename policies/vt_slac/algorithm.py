@@ -7,6 +7,9 @@ One update (``SLAC.update``):
 2. actor-critic step on ``ac_batch_size`` windows: features (no gradient by default), posterior latents z_{S-1},
    z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
 
+``model_losses`` and ``actor_critic_losses`` give the same losses without stepping (each with gradient only on
+the parameters its own optimizer steps), for a caller with one optimizer (the LeRobot policy).
+
 Speed (each switch in ``SlacConfig``, each checked against the plain fp32 path in tests/test_vt_slac_speed.py):
 ``bf16_autocast`` runs the encoder in bfloat16 (``bf16_decoder`` the decoder; losses, latent filter, actor and
 critics stay fp32);
