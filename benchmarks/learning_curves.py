@@ -7,8 +7,8 @@ It runs `vt-slac compare` (DoorOpen-v0 and PegInsertion-v0, fusion and concat by
 runs/learning_curves/ and is incremental: interrupt it at any time (Ctrl-C or kill) and run the same command
 again; finished runs are reused, unfinished ones resume from their last checkpoint, and a larger --steps extends
 every run. After every finished run it redraws docs/images/training/learning_curves.{png,md}; at the end the table
-gets the hardware and the command. On the 2-core CPU machine one 10k-step run takes roughly 20-40 minutes
-(depending on load), so the default grid of 8 runs is a few hours.
+gets the hardware and the command. On the 2-core CPU machine, two runs at a time (--jobs 2), a run costs about
+100 s per 1k env steps (measured 2026-12-13), so the default grid of 8 runs x 10k steps is about 1.1 hours.
 
 The cpu-quick preset's network and batch sizes are used with the time budget off; `--preset paper` gives the
 original sizes and schedule (for a GPU: add --device cuda).
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=10_000, help="env steps per run (rerun with more to extend)")
     parser.add_argument("--preset", default="cpu-quick")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "learning_curves")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel runs (1 on a 2-core machine)")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel runs (2 suits the 2-core machine: one thread each)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
