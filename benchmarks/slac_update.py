@@ -23,35 +23,17 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
+from vt_slac.synthetic import random_replay  # noqa: E402
 
 # The VTT authors' SLAC code (fp32, same sizes) on the issue's machine: model update + encoding the 256-window
 # actor-critic batch, seconds (issue 3). VTT has no measured figure for its fused encoder; fusion is new.
 REFERENCE_S = {"concat": (0.79, 0.59), "poe": (1.00, 0.68), "vtt": (5.0, 15.6)}
 TARGET_S = {"fusion": 0.35, "concat": 0.35, "vtt": 5.0}
-
-
-def filled_replay(config: SlacConfig, action_dim: int, history_len: int, episodes: int, steps: int) -> SequenceReplay:
-    size = config.image_size
-    replay = SequenceReplay(episodes * (steps + 1), (3, size, size), action_dim, history_len, config.seq_len, seed=0)
-    rng = np.random.default_rng(0)
-
-    def obs():
-        return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
-                "wrench": (rng.normal(size=6) * 20).astype(np.float32),
-                "wrench_history": (rng.normal(size=(history_len, 6)) * 20).astype(np.float32)}
-
-    for _ in range(episodes):
-        replay.add_first(obs())
-        for t in range(steps):
-            replay.add(rng.uniform(-1, 1, action_dim).astype(np.float32), float(rng.normal()), False, obs(),
-                       t == steps - 1)
-    return replay
 
 
 def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
@@ -72,7 +54,7 @@ def update_gflop(slac: SLAC, replay: SequenceReplay) -> float:
     return counter.get_total_flops() / 1e9
 
 
-def bf16_matmul_gflops(threads: int) -> float:
+def bf16_matmul_gflops() -> float:
     """What this CPU sustains on a large bf16 matmul (VTT-block sized): the ceiling for any update's FLOP rate."""
     a, b = torch.randn(11520, 384, dtype=torch.bfloat16), torch.randn(384, 1536, dtype=torch.bfloat16)
     for _ in range(3):
@@ -106,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             overrides[key] = value
     action_dim, history_len = 3, 25
     results = {}
-    peak = bf16_matmul_gflops(args.threads)
+    peak = bf16_matmul_gflops()
     print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}; "
           f"bf16 matmul peak {peak:.0f} GFLOP/s (floor s = an update's GFLOP at that rate)")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
@@ -117,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         fast_cfg = SlacConfig(encoder=name, **overrides)
         paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
         slacs = {k: SLAC(cfg, action_dim, history_len) for k, cfg in paths.items()}
-        replay = filled_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
+        replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
         for slac in slacs.values():
             for _ in range(args.warmup):
                 slac.update(replay)

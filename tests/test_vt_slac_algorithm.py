@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from vt_slac import SLAC, ENCODERS, ObservationHistory, SequenceReplay, validate_batch
+from vt_slac import SLAC, ENCODERS, ObservationHistory, validate_batch
 from vt_slac import constants as C
-from vt_slac.synthetic import random_batch, tiny_config
+from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5
 
@@ -102,29 +102,12 @@ def test_polyak_moves_targets_by_tau():
 
 def test_update_reports_finite_metrics_and_counts():
     slac = _slac()
-    replay = _filled_replay(slac.config)
+    replay = random_replay(slac.config, A, K, episodes=3, steps=20)
     metrics = slac.update(replay)
     assert {"model/kl", "model/image_nll", "model/reward_nll", "model/alignment", "model/contact",
             "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"} <= set(metrics)
     assert all(np.isfinite(v) for v in metrics.values())
     assert int(slac.num_updates) == 1
-
-
-def _filled_replay(config, episodes=3, steps=20):
-    size = config.image_size
-    replay = SequenceReplay(200, (3, size, size), A, K, config.seq_len, seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(episodes):
-        replay.add_first(_obs(rng, size))
-        for t in range(steps):
-            replay.add(rng.uniform(-1, 1, A).astype(np.float32), 0.1, False, _obs(rng, size), t == steps - 1)
-    return replay
-
-
-def _obs(rng, size):
-    return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
-            "wrench": rng.normal(size=6).astype(np.float32), "wrench_history": rng.normal(size=(K, 6)).astype(np.float32),
-            "agent_pos": np.zeros(4, np.float32)}
 
 
 # --- bad input -------------------------------------------------------------------------------------------
@@ -190,6 +173,12 @@ def test_nan_critic_loss_stops_before_any_weight_changes():
 
 
 # --- acting ----------------------------------------------------------------------------------------------
+def _obs(rng, size):
+    return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
+            "wrench": rng.normal(size=6).astype(np.float32), "wrench_history": rng.normal(size=(K, 6)).astype(np.float32),
+            "agent_pos": np.zeros(4, np.float32)}
+
+
 def test_observation_history_zero_pads_and_shifts():
     history = ObservationHistory(seq_len=3, action_dim=A)
     rng = np.random.default_rng(0)

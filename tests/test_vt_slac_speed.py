@@ -16,14 +16,13 @@
 
 import copy
 
-import numpy as np
 import pytest
 import torch
 
-from vt_slac import ENCODERS, SLAC, SequenceReplay
+from vt_slac import ENCODERS, SLAC
 from vt_slac import constants as C
 from vt_slac.algorithm import windows
-from vt_slac.synthetic import random_batch, tiny_config
+from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5
 
@@ -90,29 +89,12 @@ def test_windows_cut_after_encoding_match_windows_fed_one_by_one(encoder):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
 
 
-def _replay(config, episodes=3, steps=25):
-    size = config.image_size
-    replay = SequenceReplay(200, (3, size, size), A, K, config.seq_len, seed=0)
-    rng = np.random.default_rng(0)
-
-    def obs():
-        return {"pixels": rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
-                "wrench": (rng.normal(size=6) * 20).astype(np.float32),
-                "wrench_history": (rng.normal(size=(K, 6)) * 20).astype(np.float32)}
-
-    for _ in range(episodes):
-        replay.add_first(obs())
-        for t in range(steps):
-            replay.add(rng.uniform(-1, 1, A).astype(np.float32), float(rng.normal()), False, obs(), t == steps - 1)
-    return replay
-
-
 def test_shared_model_frames_equal_pre_step_encoder_features():
     fast, ref = _pair({"share_model_frames": True}, {"share_model_frames": True}, encoder="fusion",
                       bf16_autocast=False)
     cfg = fast.config
     assert cfg.shares_model_frames
-    replay = _replay(cfg)
+    replay = random_replay(cfg, A, K, episodes=3, steps=25)
     torch.manual_seed(5)
     fast_metrics = fast.update(replay, generator=torch.Generator().manual_seed(9))
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from vt_slac import constants as C
 from vt_slac.config import SlacConfig
+from vt_slac.replay import SequenceReplay
 
 
 def tiny_config(**overrides) -> SlacConfig:
@@ -34,3 +36,25 @@ def random_batch(config: SlacConfig, batch_size: int, action_dim: int, wrench_hi
         C.REWARDS: torch.randn(batch_size, t - 1, 1, generator=g),
         C.DONES: (torch.rand(batch_size, t - 1, 1, generator=g) < 0.05).float(),
     }
+
+
+def random_replay(config: SlacConfig, action_dim: int, wrench_history_len: int, episodes: int, steps: int,
+                  seed: int = 0, force_scale: float = 20.0) -> SequenceReplay:
+    """A SequenceReplay holding ``episodes`` episodes of ``steps`` random transitions (random pixels, wrench,
+    actions and rewards), sized to fit them exactly."""
+    size = config.image_size
+    replay = SequenceReplay(episodes * (steps + 1), (3, size, size), action_dim, wrench_history_len,
+                            config.seq_len, seed=seed)
+    rng = np.random.default_rng(seed)
+
+    def obs() -> dict:
+        return {C.OBS_PIXELS: rng.integers(0, 256, (size, size, 3), dtype=np.uint8),
+                C.OBS_WRENCH: (rng.normal(size=6) * force_scale).astype(np.float32),
+                C.OBS_WRENCH_HISTORY: (rng.normal(size=(wrench_history_len, 6)) * force_scale).astype(np.float32)}
+
+    for _ in range(episodes):
+        replay.add_first(obs())
+        for t in range(steps):
+            replay.add(rng.uniform(-1, 1, action_dim).astype(np.float32), float(rng.normal()), False, obs(),
+                       t == steps - 1)
+    return replay

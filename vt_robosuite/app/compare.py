@@ -83,21 +83,22 @@ def _run(args: argparse.Namespace) -> int:
     todo = [cell for cell, command in commands.items() if command is not None]
     print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
 
-    def refresh() -> None:
-        """Redraw the figure and table from every run with results so far (after each finished run)."""
+    def refresh() -> bool:
+        """Redraw the figure and table from every run with results so far (after each finished run); False if
+        no run has results yet."""
         results = collect(out, cells)
         if not results:
-            return
+            return False
         write_outputs(results, out, tasks, encoders)
         for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
             if target is not None:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes((out / name).read_bytes())
+        return True
 
     failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
-    if not collect(out, cells):
+    if not refresh():
         raise UsageError(f"no run in {out} has evaluation results yet")
-    refresh()
     print((out / TABLE_MD).read_text())
     if failed:
         print(f"{len(failed)} runs failed: {', '.join(c.name for c in failed)} (logs in {out}/logs/)",

@@ -109,8 +109,8 @@ def _check_wandb(wanted: bool) -> None:
     import importlib.util
 
     if wanted and importlib.util.find_spec("wandb") is None:
-        raise UsageError("--wandb: wandb is not installed in this environment (add it: uv add wandb, or uv run "
-                         "--with wandb vt-slac train ...)")
+        raise UsageError("--wandb: wandb is not installed in this environment (uv sync --extra wandb, or "
+                         "uv run --with wandb vt-slac train ...)")
 
 
 def _check_device(device: str) -> None:
