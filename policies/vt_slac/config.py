@@ -23,8 +23,8 @@ class SlacConfig:
     decoder_std: float = math.sqrt(0.1)  # fixed std of the Gaussian image decoder
     # channels of the transposed-conv image decoder, from the first (smallest) map to the last before RGB;
     # len(decoder_channels) upsamplings by 2 reach image_size (84: 6 -> 11 -> 21 -> 42 -> 84). Narrow on purpose:
-    # 288 frames are decoded per update and on CPU a (256, 128, 64, 32) decoder alone costs ~4x this whole update
-    # (docs/policies.md, "Speed").
+    # 288 frames are decoded per update and on CPU a (256, 128, 64, 32) decoder doubled the CPU time of a whole
+    # fusion update (docs/policies.md, "SLAC").
     decoder_channels: tuple[int, ...] = (64, 32, 16, 8)
     kl_weight: float = 1.0
 

@@ -59,7 +59,7 @@ def fixed_std_gaussian_nll_sum(x: torch.Tensor, mean: torch.Tensor, std: float) 
     """``gaussian_nll(x, mean, std).sum()`` for a fixed float std, as one fused squared-error kernel.
 
     The image decoder's NLL covers ~2M pixels per update; the elementwise form makes six full-size passes forward
-    and as many backward, which cost more than the decoder's last transposed convolution.
+    and as many backward (benchmarks/slac_kernels.py times both).
     """
     constant = x.numel() * (math.log(std) + 0.5 * math.log(2 * math.pi))
     return F.mse_loss(mean, x, reduction="sum") * (0.5 / std**2) + constant

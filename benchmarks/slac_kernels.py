@@ -1,0 +1,94 @@
+"""Milliseconds of the pieces of a SLAC update that docs/policies.md ("Speed") quotes, old way vs new way, CPU.
+
+- image NLL, forward + backward, on a model batch of decoded frames (32 x 9 x 3 x 84 x 84): the elementwise Gaussian
+  NLL summed vs ``fixed_std_gaussian_nll_sum`` (one fused squared-error reduction);
+- one Adam step over the encoder + latent model parameters (the model optimizer): per-tensor loop vs fused;
+- the image decoder, forward + backward, on the 288 latents of a model batch (default ``decoder_channels``): fp32
+  (the default) vs bf16 autocast (``bf16_decoder``).
+
+The two ways of each pair alternate and each figure is the median, so a pair sees the same machine load.
+
+    uv run python benchmarks/slac_kernels.py                  # 2 threads, as slac_update.py (the docs quote this)
+    uv run python benchmarks/slac_kernels.py --threads 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
+from vt_slac import SLAC, SlacConfig  # noqa: E402
+from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
+
+
+def alternate(fns: dict, repeats: int) -> dict[str, float]:
+    """Median milliseconds of each callable, run in turn ``repeats`` times after one untimed call each."""
+    for fn in fns.values():
+        fn()
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: round(statistics.median(t) * 1000, 2) for name, t in times.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=10)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    config = SlacConfig()
+    b, t, size, std = config.model_batch_size, config.seq_len + 1, config.image_size, config.decoder_std
+    results = {}
+
+    images = torch.rand(b, t, 3, size, size)
+    decoded = torch.rand_like(images)
+
+    def nll(loss_fn):
+        def run():
+            mean = decoded.detach().requires_grad_()
+            loss_fn(images, mean).backward()
+        return run
+
+    results["image_nll_fwd_bwd_ms"] = alternate({
+        "elementwise": nll(lambda x, m: gaussian_nll(x, m, std).sum()),
+        "fused": nll(lambda x, m: fixed_std_gaussian_nll_sum(x, m, std)),
+    }, args.repeats)
+
+    slac = SLAC(config, action_dim=3, wrench_history_len=25)
+    params = [*slac.encoder.parameters(), *slac.latent.parameters()]
+    for p in params:
+        p.grad = torch.randn_like(p)
+    adams = {"per_tensor": torch.optim.Adam(params, lr=1e-12), "fused": torch.optim.Adam(params, lr=1e-12, fused=True)}
+    results["model_adam_step_ms"] = alternate({name: opt.step for name, opt in adams.items()}, args.repeats)
+
+    z = torch.randn(b, t, config.z1_dim + config.z2_dim)
+
+    def decode(bf16: bool):
+        def run():
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                image = slac.latent.decoder(z)
+            image.float().sum().backward()
+        return run
+
+    results["decoder_fwd_bwd_ms"] = alternate({"fp32": decode(False), "bf16": decode(True)}, args.repeats)
+
+    for name, row in results.items():
+        print(f"{name:24} " + "  ".join(f"{k} {v:.2f}" for k, v in row.items()))
+    print(json.dumps({"threads": args.threads, "pixels": math.prod(images.shape), **results}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
