@@ -4,7 +4,13 @@
   NLL summed vs ``fixed_std_gaussian_nll_sum`` (one fused squared-error reduction);
 - one Adam step over the encoder + latent model parameters (the model optimizer): per-tensor loop vs fused;
 - the image decoder, forward + backward, on the 288 latents of a model batch (default ``decoder_channels``): fp32
-  (the default) vs bf16 autocast (``bf16_decoder``).
+  (the default) vs bf16 autocast (``bf16_decoder``);
+- a bf16 elementwise op on a VTT-MLP-sized activation (576 frames x 40 tokens x 1536) into a freshly allocated
+  tensor, with glibc's default thresholds vs ``reuse_freed_memory`` (vt_slac/cpu_memory.py);
+- VTT's self-attention (576 frames, 8 heads, 40 tokens, head dim 48, bf16) through
+  ``scaled_dot_product_attention``: flash vs math backend, forward + backward and forward only.
+
+Everything but the allocator pair runs with ``reuse_freed_memory`` on, as training does.
 
 The two ways of each pair alternate and each figure is the median, so a pair sees the same machine load.
 
@@ -23,19 +29,27 @@ import time
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
+from torch.nn.attention import SDPBackend, sdpa_kernel
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import SLAC, SlacConfig  # noqa: E402
+from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
 
 
-def alternate(fns: dict, repeats: int) -> dict[str, float]:
-    """Median milliseconds of each callable, run in turn ``repeats`` times after one untimed call each."""
-    for fn in fns.values():
+def alternate(fns: dict, repeats: int, setup: dict | None = None) -> dict[str, float]:
+    """Median milliseconds of each callable, run in turn ``repeats`` times after one untimed call each;
+    ``setup[name]`` (untimed) runs before each call of ``fns[name]``."""
+    setup = setup or {}
+    nothing = lambda: None  # noqa: E731
+    for name, fn in fns.items():
+        setup.get(name, nothing)()
         fn()
     times = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
+            setup.get(name, nothing)()
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
@@ -48,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=10)
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
+    reuse_freed_memory()
     config = SlacConfig()
     b, t, size, std = config.model_batch_size, config.seq_len + 1, config.image_size, config.decoder_std
     results = {}
@@ -83,6 +98,33 @@ def main(argv: list[str] | None = None) -> int:
         return run
 
     results["decoder_fwd_bwd_ms"] = alternate({"fp32": decode(False), "bf16": decode(True)}, args.repeats)
+
+    frames, tokens, width, heads = 2 * b * t, 40, config.vtt_width, config.vtt_heads
+    activation = torch.randn(frames * tokens, 4 * width, dtype=torch.bfloat16)
+    results["fresh_tensor_add_ms"] = alternate(
+        {"glibc_default": lambda: activation + 1, "reuse_freed_memory": lambda: activation + 1}, args.repeats,
+        # glibc mmaps any block above 32 MiB under its defaults, so the static 128 KiB thresholds that
+        # reuse_freed_memory(False) sets treat this 70 MiB tensor as the defaults do. The reuse case warms the
+        # heap once after each switch (switching back trims it): its steady state, as from the second update on
+        setup={"glibc_default": lambda: reuse_freed_memory(False),
+               "reuse_freed_memory": lambda: (reuse_freed_memory(), activation + 1)})
+    reuse_freed_memory()
+
+    qkv = torch.randn(3, frames, heads, tokens, width // heads, dtype=torch.bfloat16)
+    grad_out = torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16)
+
+    def attention(backend: SDPBackend, backward: bool):
+        def run():
+            q, k, v = (x.requires_grad_(backward) for x in qkv.clone())
+            with sdpa_kernel(backend), torch.set_grad_enabled(backward):
+                out = F.scaled_dot_product_attention(q, k, v)
+            if backward:
+                out.backward(grad_out)
+        return run
+
+    for key, backward in (("attention_fwd_bwd_ms", True), ("attention_fwd_ms", False)):
+        results[key] = alternate({"flash": attention(SDPBackend.FLASH_ATTENTION, backward),
+                                  "math": attention(SDPBackend.MATH, backward)}, args.repeats)
 
     for name, row in results.items():
         print(f"{name:24} " + "  ".join(f"{k} {v:.2f}" for k, v in row.items()))

@@ -12,6 +12,8 @@ of the same math would beat by much here. The last line is one JSON object
 
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
+glibc's malloc thresholds are process-wide, so both paths run with ``reuse_freed_memory`` (vt_slac/cpu_memory.py,
+turned on by the first SLAC built); ``--set reuse_freed_memory=False`` runs a process with glibc's defaults.
 """
 
 from __future__ import annotations

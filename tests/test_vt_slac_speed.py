@@ -10,6 +10,10 @@
   batch after the model step, besides the windows being drawn from the model batch's sequences): rtol 1e-4.
 - compile: torch.compile'd encoder and decoder equal eager: rtol 1e-4.
 - fused_adam (torch's fused Adam kernel): the same weights as the per-tensor Adam after two updates: rtol 1e-4.
+- vtt_math_attention_for_training (SDPA's math backend where gradients are on): the same model losses and
+  gradients as the default backend, fp32: rtol 1e-4.
+- reuse_freed_memory (glibc keeps freed blocks in the heap): building a SLAC turns it on, after which a 64 MiB
+  tensor comes from the heap instead of a new mmap, and memory freed by one update is reused by the next.
 - the image NLL as one squared-error kernel (always on, not a switch): the elementwise Gaussian NLL's sum and
   gradient: rtol 1e-5.
 """
@@ -125,6 +129,40 @@ def test_fused_adam_matches_per_tensor_adam():
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
 
 
+def test_vtt_math_attention_backend_matches_the_default_backend():
+    common = dict(encoder="vtt", bf16_autocast=False, ac_windows_per_sequence=1, share_model_frames=False)
+    fast, plain = _pair({"vtt_math_attention_for_training": True}, {"vtt_math_attention_for_training": False},
+                        **common)
+    batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
+    grads = {}
+    for key, slac in (("fast", fast), ("plain", plain)):
+        torch.manual_seed(1)
+        losses = slac.model_losses(batch)[0]
+        losses["model_loss"].backward()
+        grads[key] = {name: p.grad.clone() for name, p in slac.encoder.named_parameters() if p.grad is not None}
+        grads[key]["losses"] = torch.stack([v.detach() for v in losses.values()])
+    assert grads["fast"].keys() == grads["plain"].keys() and len(grads["fast"]) > 10
+    for name, grad in grads["fast"].items():
+        torch.testing.assert_close(grad, grads["plain"][name], rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_reuse_freed_memory_serves_large_tensors_from_the_heap():
+    from vt_slac.cpu_memory import mmapped_bytes, reuse_freed_memory
+
+    if mmapped_bytes() is None:
+        pytest.skip("not glibc: reuse_freed_memory is a no-op")
+    reuse_freed_memory(False)
+    before = mmapped_bytes()
+    block = torch.empty(64 << 20, dtype=torch.uint8)
+    assert mmapped_bytes() >= before + (64 << 20)  # glibc's own behaviour: a fresh mmap
+    del block
+    SLAC(tiny_config(reuse_freed_memory=True), A, K)
+    before = mmapped_bytes()
+    block = torch.empty(64 << 20, dtype=torch.uint8)
+    assert mmapped_bytes() < before + (1 << 20)
+    del block
+
+
 def test_fused_image_nll_equals_elementwise_gaussian_nll():
     from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll
 
@@ -141,7 +179,7 @@ def test_fused_image_nll_equals_elementwise_gaussian_nll():
 def test_plain_config_turns_every_switch_off():
     plain = tiny_config().plain()
     assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
-    assert not plain.fused_adam
+    assert not plain.fused_adam and not plain.vtt_math_attention_for_training and not plain.reuse_freed_memory
     assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
 
 

@@ -32,6 +32,7 @@ from torch import nn
 from vt_slac import constants as C
 from vt_slac.actor_critic import Actor, TwinCritic
 from vt_slac.config import SlacConfig
+from vt_slac.cpu_memory import reuse_freed_memory
 from vt_slac.encoders import contact_labels, make_encoder
 from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_kl, gaussian_nll
 from vt_slac.replay import SequenceReplay
@@ -153,6 +154,8 @@ class SLAC(nn.Module):
             raise ValueError(f"action_dim={action_dim!r}: expected a positive int")
         self.config, self.action_dim, self.wrench_history_len = config, action_dim, wrench_history_len
         cfg = config
+        if cfg.reuse_freed_memory:
+            reuse_freed_memory()
         self.encoder = make_encoder(cfg.encoder, cfg, wrench_history_len)
         self.latent = LatentModel(cfg, action_dim)
         self.actor = Actor(cfg.seq_len, cfg.feature_dim, action_dim, cfg.ac_hidden_dim)

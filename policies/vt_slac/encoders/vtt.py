@@ -9,7 +9,7 @@
   feature); the alignment and contact heads read their own tokens.
 
 Image and tactile tokens attend to each other in every block, so the encoder is not separable: the alignment
-negatives run the transformer again on the mismatched pairs.
+negatives run the transformer again on the mismatched pairs (the last block only for their alignment token).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torch.nn.attention import SDPBackend, sdpa_kernel
 
 from vt_slac.config import SlacConfig
 from vt_slac.encoders.base import LEAKY_SLOPE, VisuoTactileEncoder, scale_wrench
@@ -27,32 +28,50 @@ FEATURE_HIDDEN = 640
 
 
 class SelfAttention(nn.Module):
-    def __init__(self, width: int, heads: int):
+    def __init__(self, width: int, heads: int, math_backend_for_training: bool = False):
         super().__init__()
         self.heads = heads
         self.qkv = nn.Linear(width, 3 * width)
         self.proj = nn.Linear(width, width)
+        self.math_backend_for_training = math_backend_for_training
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, query: int | None = None) -> torch.Tensor:
+        """(n, tokens, width) -> the same; with ``query``, only that token's output (n, 1, width)."""
         n, tokens, width = x.shape
-        q, k, v = self.qkv(x).view(n, tokens, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
-        out = F.scaled_dot_product_attention(q, k, v)  # (n, heads, tokens, head_dim)
-        return self.proj(out.transpose(1, 2).reshape(n, tokens, width))
+        split = lambda t: t.view(n, -1, self.heads, width // self.heads).transpose(1, 2)  # noqa: E731
+        if query is None:
+            q, k, v = self.qkv(x).view(n, tokens, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
+        else:  # the same weights: q for one token, k and v for all of them
+            w_q, w_kv = self.qkv.weight.split((width, 2 * width))
+            b_q, b_kv = self.qkv.bias.split((width, 2 * width))
+            q = split(F.linear(x[:, query: query + 1], w_q, b_q))
+            k, v = (split(t) for t in F.linear(x, w_kv, b_kv).chunk(2, dim=-1))
+        if self.math_backend_for_training and x.device.type == "cpu" and torch.is_grad_enabled():
+            # torch's CPU flash-attention backward in bf16 is ~3x slower than the math backend at VTT's sizes
+            # (40 tokens, head dim 48; benchmarks/slac_kernels.py), while its forward is faster: so the math
+            # backend where a backward follows, the default choice (flash) everywhere else.
+            with sdpa_kernel(SDPBackend.MATH):
+                out = F.scaled_dot_product_attention(q, k, v)
+        else:
+            out = F.scaled_dot_product_attention(q, k, v)  # (n, heads, queries, head_dim)
+        return self.proj(out.transpose(1, 2).reshape(n, -1, width))
 
 
 class Block(nn.Module):
     """Pre-norm transformer block."""
 
-    def __init__(self, width: int, heads: int, mlp_ratio: float):
+    def __init__(self, width: int, heads: int, mlp_ratio: float, math_attention_for_training: bool = False):
         super().__init__()
         hidden = int(width * mlp_ratio)
         self.norm1 = nn.LayerNorm(width)
-        self.attn = SelfAttention(width, heads)
+        self.attn = SelfAttention(width, heads, math_attention_for_training)
         self.norm2 = nn.LayerNorm(width)
         self.mlp = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width))
 
-    def forward(self, x):
-        x = x + self.attn(self.norm1(x))
+    def forward(self, x: torch.Tensor, query: int | None = None) -> torch.Tensor:
+        """With ``query``, only that token's output (n, 1, width): what a last block owes a single head."""
+        residual = x if query is None else x[:, query: query + 1]
+        x = residual + self.attn(self.norm1(x), query)
         return x + self.mlp(self.norm2(x))
 
 
@@ -70,7 +89,8 @@ class VTTEncoder(VisuoTactileEncoder):
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
         nn.init.trunc_normal_(self.align_token, std=0.02)
         nn.init.trunc_normal_(self.contact_token, std=0.02)
-        self.blocks = nn.Sequential(*[Block(width, config.vtt_heads, config.vtt_mlp_ratio)
+        self.blocks = nn.Sequential(*[Block(width, config.vtt_heads, config.vtt_mlp_ratio,
+                                            config.vtt_math_attention_for_training)
                                       for _ in range(config.vtt_depth)])
         self.norm = nn.LayerNorm(width)
         mid, small = TOKEN_COMPRESSION
@@ -80,7 +100,8 @@ class VTTEncoder(VisuoTactileEncoder):
         self.align_head = nn.Linear(width, 1)
         self.contact_head = nn.Linear(width, 1)
 
-    def _forward_flat(self, images, wrench, wrench_history):
+    def _tokens(self, images, wrench):
+        """The input tokens: image patches, tactile, alignment, contact (n, num_tokens + 2, width)."""
         n = images.shape[0]
         if self.config.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
@@ -88,22 +109,29 @@ class VTTEncoder(VisuoTactileEncoder):
         tactile = self.tactile_embed(scale_wrench(wrench, self.config.force_normalization))
         tactile = tactile.view(n, TACTILE_TOKENS, -1).to(patches.dtype)
         special = torch.cat([self.align_token, self.contact_token], dim=1).expand(n, -1, -1).to(patches.dtype)
-        tokens = torch.cat([patches, tactile, special], dim=1) + self.pos_embed.to(patches.dtype)
-        tokens = self.norm(self.blocks(tokens))
+        return torch.cat([patches, tactile, special], dim=1) + self.pos_embed.to(patches.dtype)
+
+    def _heads(self, tokens):
+        tokens = self.norm(tokens)
         feature = self.feature_mlp(self.compress(tokens[:, : self.num_tokens]).flatten(1))
         return feature, self.align_head(tokens[:, -2]), self.contact_head(tokens[:, -1])
 
+    def _forward_flat(self, images, wrench, wrench_history):
+        return self._heads(self.blocks(self._tokens(images, wrench)))
+
     def forward_with_negatives(self, images, wrench, wrench_history, negative_source):
         batch, steps = images.shape[:2]
-        num_neg = negative_source.shape[0]
-        pos_images = images.flatten(0, 1)
+        num_neg, num_pos = negative_source.shape[0], batch * steps
         neg_images = images[:num_neg].flatten(0, 1)
-        neg_wrench, neg_history = wrench[negative_source].flatten(0, 1), wrench_history[negative_source].flatten(0, 1)
         # one pass over positives and negatives together: bigger matmuls, one call per layer
-        feature, align, contact = self._forward_flat(
-            torch.cat([pos_images, neg_images]), torch.cat([wrench.flatten(0, 1), neg_wrench]),
-            torch.cat([wrench_history.flatten(0, 1), neg_history]))
-        num_pos = batch * steps
+        tokens = self._tokens(torch.cat([images.flatten(0, 1), neg_images]),
+                              torch.cat([wrench.flatten(0, 1), wrench[negative_source].flatten(0, 1)]))
+        tokens = self.blocks[:-1](tokens)
+        last = self.blocks[-1]
+        feature, align, contact = self._heads(last(tokens[:num_pos]))
+        # a negative needs only its alignment logit: the last block computes just the alignment token's output
+        # (exactly what the full block gives that token; ~6 % of a VTT update's FLOPs saved)
+        align_token = self.num_tokens
+        align_neg = self.align_head(self.norm(last(tokens[num_pos:], query=align_token)[:, 0]))
         unflat = lambda t, n: t.unflatten(0, (n, steps))  # noqa: E731
-        return (unflat(feature[:num_pos], batch), unflat(align[:num_pos], batch), unflat(contact[:num_pos], batch),
-                unflat(align[num_pos:], num_neg))
+        return (unflat(feature, batch), unflat(align, batch), unflat(contact, batch), unflat(align_neg, num_neg))
