@@ -146,21 +146,37 @@ def test_vtt_math_attention_backend_matches_the_default_backend():
         torch.testing.assert_close(grad, grads["plain"][name], rtol=1e-4, atol=1e-6, msg=name)
 
 
+_FRESH_PROCESS_ALLOCATIONS = """
+import torch
+from vt_slac import SLAC
+from vt_slac.cpu_memory import mmapped_bytes
+from vt_slac.synthetic import tiny_config
+
+def grows_mmapped(nbytes=64 << 20):
+    before = mmapped_bytes()
+    block = torch.empty(nbytes, dtype=torch.uint8)
+    grown = mmapped_bytes() - before
+    del block
+    return grown >= nbytes
+
+print(grows_mmapped(), end=" ")
+SLAC(tiny_config(reuse_freed_memory=True), 2, 5)
+print(grows_mmapped())
+"""
+
+
 def test_reuse_freed_memory_serves_large_tensors_from_the_heap():
-    from vt_slac.cpu_memory import mmapped_bytes, reuse_freed_memory
+    import subprocess
+    import sys
+
+    from vt_slac.cpu_memory import mmapped_bytes
 
     if mmapped_bytes() is None:
         pytest.skip("not glibc: reuse_freed_memory is a no-op")
-    reuse_freed_memory(False)
-    before = mmapped_bytes()
-    block = torch.empty(64 << 20, dtype=torch.uint8)
-    assert mmapped_bytes() >= before + (64 << 20)  # glibc's own behaviour: a fresh mmap
-    del block
-    SLAC(tiny_config(reuse_freed_memory=True), A, K)
-    before = mmapped_bytes()
-    block = torch.empty(64 << 20, dtype=torch.uint8)
-    assert mmapped_bytes() < before + (1 << 20)
-    del block
+    # a fresh process: in this one, earlier tests' SLACs have already switched it on
+    out = subprocess.run([sys.executable, "-c", _FRESH_PROCESS_ALLOCATIONS], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split()
+    assert out == ["True", "False"]  # glibc's default: a fresh mmap per 64 MiB tensor; after a SLAC: the heap
 
 
 def test_fused_image_nll_equals_elementwise_gaussian_nll():
@@ -193,21 +209,35 @@ def test_compiled_encoder_and_decoder_match_eager():
         torch.testing.assert_close(fast._kernels["decode"](z), plain.latent.decoder(z), rtol=1e-4, atol=1e-5)
 
 
-def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
+TINY_BENCHMARK_SIZES = ["image_size=28", "vtt_patch_size=14", "vtt_depth=1", "vtt_width=32", "vtt_heads=2",
+                        "conv_channels=(4,8)", "model_batch_size=2", "ac_batch_size=16", "seq_len=2", "feature_dim=16",
+                        "z2_dim=16", "latent_hidden_dim=16", "ac_hidden_dim=16"]
+
+
+def _run_benchmark(name: str, *args: str) -> dict:
     import json
     import subprocess
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "slac_update.py"
-    out = subprocess.run(
-        [sys.executable, str(script), "--encoders", "fusion,vtt", "--threads", "1", "--warmup", "1", "--repeats", "1",
-         "--set", "image_size=28", "vtt_patch_size=14", "vtt_depth=1", "vtt_width=32", "vtt_heads=2",
-         "conv_channels=(4,8)", "model_batch_size=2", "ac_batch_size=16", "seq_len=2", "feature_dim=16",
-         "z2_dim=16", "latent_hidden_dim=16", "ac_hidden_dim=16"],
-        capture_output=True, text=True, timeout=300, check=True).stdout
-    results = json.loads(out.strip().splitlines()[-1])
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / name
+    out = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300,
+                         check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
+    results = _run_benchmark("slac_update.py", "--encoders", "fusion,vtt", "--threads", "1", "--warmup", "1",
+                             "--repeats", "1", "--set", *TINY_BENCHMARK_SIZES)
     for name in ("fusion", "vtt"):
         row = results[name]
         assert row["update_s"] > 0 and row["plain_update_s"] > 0 and row["params"] > 0
         assert row["update_gflop"] > 0 and 0 < row["floor_s"] < row["update_s"]
+
+
+def test_allocator_ab_benchmark_compares_both_settings():
+    results = _run_benchmark("allocator_ab.py", "--encoders", "fusion", "--runs", "1", "--repeats", "1",
+                             "--warmup", "1", "--threads", "1", "--set", *TINY_BENCHMARK_SIZES)
+    row = results["fusion"]
+    assert row["reuse_s"] > 0 and row["glibc_default_s"] > 0
+    assert row["ratio"] == pytest.approx(row["reuse_s"] / row["glibc_default_s"], rel=1e-2)
