@@ -42,6 +42,13 @@ def test_offline_push_says_to_unset_offline_mode(loopback_hub, monkeypatch, poli
     assert code == 1 and "HF_HUB_OFFLINE is set" in err and "Unset HF_HUB_OFFLINE" in err
 
 
+def test_record_with_a_missing_hub_policy_exits_1_with_advice(loopback_hub, tmp_path, capsys):  # noqa: F811
+    code = cli.main(["record", "--task", "ToyReach-v0", "--policy", f"{USER}/no-such-policy", "--episodes", "1",
+                     "--repo-id", f"{USER}/rollouts", "--root", str(tmp_path / "rollouts"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err and f"{USER}/no-such-policy" in err
+
+
 def test_unreachable_endpoint(loopback_hub, monkeypatch):  # noqa: F811
     from huggingface_hub import constants
 

@@ -62,9 +62,12 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         return _run(args)
-    except (ValueError, FileNotFoundError, FileExistsError, HubError) as error:
+    except (ValueError, FileNotFoundError, FileExistsError) as error:
         print(f"vt-slac record: error: {error}", file=sys.stderr)
         return 2
+    except HubError as error:  # as push and eval: the message says what to do, exit 1
+        print(f"vt-slac record: {error}", file=sys.stderr)
+        return 1
 
 
 # --- who acts --------------------------------------------------------------------------------------------------------
