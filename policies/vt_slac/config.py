@@ -83,7 +83,7 @@ class SlacConfig:
     compile: bool = False  # torch.compile the encoder and decoder
     fused_adam: bool = True  # torch's fused Adam kernel: one pass over all parameters instead of a loop per tensor
     # VTT on CPU: scaled_dot_product_attention's math backend wherever gradients are on (its bf16 flash backward
-    # is ~3x slower at 40 tokens); acting and the no-grad actor-critic frames keep the default (flash) backend
+    # is 3-4x slower at 40 tokens); acting and the no-grad actor-critic frames keep the default (flash) backend
     vtt_math_attention_for_training: bool = True
     # glibc: keep freed activation blocks in the heap for the next update instead of unmapping them
     # (vt_slac/cpu_memory.py); process-wide, applied when a SLAC is built

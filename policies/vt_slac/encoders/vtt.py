@@ -47,7 +47,7 @@ class SelfAttention(nn.Module):
             q = split(F.linear(x[:, query: query + 1], w_q, b_q))
             k, v = (split(t) for t in F.linear(x, w_kv, b_kv).chunk(2, dim=-1))
         if self.math_backend_for_training and x.device.type == "cpu" and torch.is_grad_enabled():
-            # torch's CPU flash-attention backward in bf16 is ~3x slower than the math backend at VTT's sizes
+            # torch's CPU flash-attention backward in bf16 is 3-4x slower than the math backend at VTT's sizes
             # (40 tokens, head dim 48; benchmarks/slac_kernels.py), while its forward is faster: so the math
             # backend where a backward follows, the default choice (flash) everywhere else.
             with sdpa_kernel(SDPBackend.MATH):
