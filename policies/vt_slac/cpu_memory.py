@@ -3,9 +3,11 @@
 glibc serves each allocation above its mmap threshold (128 KiB, rising to at most 32 MiB) with a fresh ``mmap``
 and hands it back to the kernel on ``free``. A SLAC update allocates and frees hundreds of activation tensors of
 1-70 MiB, so every one of them is page-faulted in again, one 4 KiB page at a time: on this project's CPU machine
-a 35 M-element bf16 elementwise op took 25-30 ms on a fresh tensor and 4-6 ms on reused memory
-(``benchmarks/slac_kernels.py``). Raising the mmap and trim thresholds keeps those blocks in the heap, where the
-next update reuses them. The cost: the process keeps its peak heap instead of returning it to the system.
+a 35 M-element bf16 elementwise op took 22-29 ms into a fresh tensor and 5-18 ms into reused memory, and a whole
+fusion or concat update 14-17 % less time with this on (``benchmarks/slac_kernels.py``,
+``benchmarks/allocator_ab.py``; docs/policies.md). Raising the mmap and trim thresholds keeps those blocks in the
+heap, where the next update reuses them. The cost: the process keeps its peak heap instead of returning it to the
+system.
 
 Process-wide and idempotent; a no-op returning False where the C library is not glibc.
 """
