@@ -2,8 +2,10 @@
 
 Runs the default config (the speed switches on) and the plain fp32 path side by side in one process, with
 parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and a
-floor: that update's FLOPs at the bf16 matmul rate this CPU sustains (measured first), the time no implementation
-of the same math would beat by much here. The last line is one JSON object
+floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (K = 384, like most of
+the model's matmuls; measured first), what the same math costs here unless its matmuls run faster than oneDNN's.
+A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``): larger K runs faster, so the floor is one of these
+shapes, not of the hardware. The last line is one JSON object
 ``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...,
 "update_gflop": ..., "floor_s": ...}, ...}``.
 
@@ -56,9 +58,10 @@ def update_gflop(slac: SLAC, replay: SequenceReplay) -> float:
     return counter.get_total_flops() / 1e9
 
 
-def bf16_matmul_gflops() -> float:
-    """What this CPU sustains on a large bf16 matmul (VTT-block sized): the ceiling for any update's FLOP rate."""
-    a, b = torch.randn(11520, 384, dtype=torch.bfloat16), torch.randn(384, 1536, dtype=torch.bfloat16)
+def bf16_matmul_gflops(m: int = 11520, k: int = 384, n: int = 1536) -> float:
+    """What this CPU sustains on a bf16 (m x k) @ (k x n) matmul. The default is VTT-block sized (K = 384, like
+    most of the model's matmuls): the rate the floor uses. A 4096^3 one shows what larger K reaches."""
+    a, b = torch.randn(m, k, dtype=torch.bfloat16), torch.randn(k, n, dtype=torch.bfloat16)
     for _ in range(3):
         a @ b
     times = []
@@ -66,7 +69,7 @@ def bf16_matmul_gflops() -> float:
         t0 = time.perf_counter()
         a @ b
         times.append(time.perf_counter() - t0)
-    return 2 * 11520 * 384 * 1536 / statistics.median(times) / 1e9
+    return 2 * m * k * n / statistics.median(times) / 1e9
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,8 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     action_dim, history_len = 3, 25
     results = {}
     peak = bf16_matmul_gflops()
+    square = bf16_matmul_gflops(4096, 4096, 4096)
     print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}; "
-          f"bf16 matmul peak {peak:.0f} GFLOP/s (floor s = an update's GFLOP at that rate)")
+          f"bf16 matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that rate), "
+          f"{square:.0f} GFLOP/s at 4096^3")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
               f"{'cpu s':>7} {'plain s':>8} {'speedup':>8} {'ref s':>8} {'vs ref':>7} {'target':>7}")
     print(header)
@@ -124,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         row["floor_s"] = round(row["update_gflop"] / peak, 4)
         row["bf16_matmul_gflops"] = round(peak, 1)
+        row["bf16_matmul_gflops_4096"] = round(square, 1)
         if "plain" in wall:
             row["plain_update_s"] = round(statistics.median(wall["plain"]), 4)
             row["speedup"] = round(row["plain_update_s"] / row["update_s"], 2)
