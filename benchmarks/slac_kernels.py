@@ -110,15 +110,17 @@ def main(argv: list[str] | None = None) -> int:
                "reuse_freed_memory": lambda: (reuse_freed_memory(), activation + 1)})
     reuse_freed_memory()
 
-    qkv = torch.randn(3, frames, heads, tokens, width // heads, dtype=torch.bfloat16)
+    # leaf tensors made once: each call times attention (and its backward) only
+    q, k, v = (torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16, requires_grad=True)
+               for _ in range(3))
     grad_out = torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16)
 
     def attention(backend: SDPBackend, backward: bool):
         def run():
-            q, k, v = (x.requires_grad_(backward) for x in qkv.clone())
             with sdpa_kernel(backend), torch.set_grad_enabled(backward):
                 out = F.scaled_dot_product_attention(q, k, v)
             if backward:
+                q.grad = k.grad = v.grad = None
                 out.backward(grad_out)
         return run
 

@@ -3,7 +3,7 @@
 glibc serves each allocation above its mmap threshold (128 KiB, rising to at most 32 MiB) with a fresh ``mmap``
 and hands it back to the kernel on ``free``. A SLAC update allocates and frees hundreds of activation tensors of
 1-70 MiB, so every one of them is page-faulted in again, one 4 KiB page at a time: on this project's CPU machine
-a 35 M-element bf16 elementwise op took 22-29 ms into a fresh tensor and 5-18 ms into reused memory, and a whole
+a 35 M-element bf16 elementwise op took 20-31 ms into a fresh tensor and 5-25 ms into reused memory, and a whole
 fusion or concat update 14-17 % less time with this on (``benchmarks/slac_kernels.py``,
 ``benchmarks/allocator_ab.py``; docs/policies.md). Raising the mmap and trim thresholds keeps those blocks in the
 heap, where the next update reuses them. The cost: the process keeps its peak heap instead of returning it to the
@@ -15,12 +15,13 @@ Process-wide and idempotent; a no-op returning False where the C library is not 
 from __future__ import annotations
 
 import ctypes
+import functools
 import sys
 
 _M_TRIM_THRESHOLD = -1  # mallopt parameter numbers from glibc's malloc.h
 _M_MMAP_THRESHOLD = -3
 _GLIBC_DEFAULT_THRESHOLD = 128 * 1024
-_KEEP_BYTES = 1 << 30  # blocks up to 1 GiB come from the heap; the heap is never trimmed below 2 GiB - 1
+_KEEP_BYTES = 1 << 30  # blocks up to 1 GiB come from the heap; its free top goes back only beyond 2 GiB
 
 
 class _MallInfo2(ctypes.Structure):
@@ -29,6 +30,7 @@ class _MallInfo2(ctypes.Structure):
                  "keepcost")]
 
 
+@functools.cache
 def _glibc():
     if not sys.platform.startswith("linux"):
         return None
@@ -36,7 +38,11 @@ def _glibc():
         libc = ctypes.CDLL("libc.so.6")
     except OSError:
         return None
-    return libc if hasattr(libc, "gnu_get_libc_version") and hasattr(libc, "mallopt") else None
+    if not (hasattr(libc, "gnu_get_libc_version") and hasattr(libc, "mallopt")):
+        return None
+    if hasattr(libc, "mallinfo2"):
+        libc.mallinfo2.restype = _MallInfo2
+    return libc
 
 
 def reuse_freed_memory(enable: bool = True) -> bool:
@@ -61,7 +67,6 @@ def mmapped_bytes() -> int | None:
     libc = _glibc()
     if libc is None or not hasattr(libc, "mallinfo2"):
         return None
-    libc.mallinfo2.restype = _MallInfo2
     return int(libc.mallinfo2().hblkhd)
 
 

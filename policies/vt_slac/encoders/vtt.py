@@ -14,6 +14,8 @@ negatives run the transformer again on the mismatched pairs (the last block only
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -38,21 +40,20 @@ class SelfAttention(nn.Module):
     def forward(self, x: torch.Tensor, query: int | None = None) -> torch.Tensor:
         """(n, tokens, width) -> the same; with ``query``, only that token's output (n, 1, width)."""
         n, tokens, width = x.shape
-        split = lambda t: t.view(n, -1, self.heads, width // self.heads).transpose(1, 2)  # noqa: E731
+        head_dim = width // self.heads
         if query is None:
-            q, k, v = self.qkv(x).view(n, tokens, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
+            q, k, v = self.qkv(x).view(n, tokens, 3, self.heads, head_dim).permute(2, 0, 3, 1, 4)
         else:  # the same weights: q for one token, k and v for all of them
+            split = lambda t: t.view(n, -1, self.heads, head_dim).transpose(1, 2)  # noqa: E731
             w_q, w_kv = self.qkv.weight.split((width, 2 * width))
             b_q, b_kv = self.qkv.bias.split((width, 2 * width))
             q = split(F.linear(x[:, query: query + 1], w_q, b_q))
             k, v = (split(t) for t in F.linear(x, w_kv, b_kv).chunk(2, dim=-1))
-        if self.math_backend_for_training and x.device.type == "cpu" and torch.is_grad_enabled():
-            # torch's CPU flash-attention backward in bf16 is 3-4x slower than the math backend at VTT's sizes
-            # (40 tokens, head dim 48; benchmarks/slac_kernels.py), while its forward is faster: so the math
-            # backend where a backward follows, the default choice (flash) everywhere else.
-            with sdpa_kernel(SDPBackend.MATH):
-                out = F.scaled_dot_product_attention(q, k, v)
-        else:
+        # torch's CPU flash-attention backward in bf16 is 3-4x slower than the math backend at VTT's sizes
+        # (40 tokens, head dim 48; benchmarks/slac_kernels.py), while its forward is faster: so the math backend
+        # where a backward follows, the default choice (flash) everywhere else.
+        use_math = self.math_backend_for_training and x.device.type == "cpu" and torch.is_grad_enabled()
+        with sdpa_kernel(SDPBackend.MATH) if use_math else contextlib.nullcontext():
             out = F.scaled_dot_product_attention(q, k, v)  # (n, heads, queries, head_dim)
         return self.proj(out.transpose(1, 2).reshape(n, -1, width))
 
