@@ -7,8 +7,9 @@
   (the default) vs bf16 autocast (``bf16_decoder``);
 - a bf16 elementwise op on a VTT-MLP-sized activation (576 frames x 40 tokens x 1536) into a freshly allocated
   tensor, with glibc's default thresholds vs ``reuse_freed_memory`` (vt_slac/cpu_memory.py);
-- VTT's self-attention (576 frames, 8 heads, 40 tokens, head dim 48, bf16) through
-  ``scaled_dot_product_attention``: flash vs math backend, forward + backward and forward only.
+- VTT's self-attention (576 frames, 8 heads, 40 tokens, head dim 48, bf16): ``scaled_dot_product_attention``'s
+  flash and math backends vs ``explicit_attention`` (the same formula written out, the CPU default), forward +
+  backward and forward only.
 
 Everything but the allocator pair runs with ``reuse_freed_memory`` on, as training does.
 
@@ -35,6 +36,7 @@ from torch.nn.attention import SDPBackend, sdpa_kernel
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import SLAC, SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
+from vt_slac.encoders.vtt import explicit_attention  # noqa: E402
 from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
 
 
@@ -115,18 +117,23 @@ def main(argv: list[str] | None = None) -> int:
                for _ in range(3))
     grad_out = torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16)
 
-    def attention(backend: SDPBackend, backward: bool):
+    def attention(backend: SDPBackend | None, backward: bool):
         def run():
-            with sdpa_kernel(backend), torch.set_grad_enabled(backward):
-                out = F.scaled_dot_product_attention(q, k, v)
+            with torch.set_grad_enabled(backward):
+                if backend is None:
+                    out = explicit_attention(q, k, v)
+                else:
+                    with sdpa_kernel(backend):
+                        out = F.scaled_dot_product_attention(q, k, v)
             if backward:
                 q.grad = k.grad = v.grad = None
                 out.backward(grad_out)
         return run
 
     for key, backward in (("attention_fwd_bwd_ms", True), ("attention_fwd_ms", False)):
-        results[key] = alternate({"flash": attention(SDPBackend.FLASH_ATTENTION, backward),
-                                  "math": attention(SDPBackend.MATH, backward)}, args.repeats)
+        results[key] = alternate({"sdpa_flash": attention(SDPBackend.FLASH_ATTENTION, backward),
+                                  "sdpa_math": attention(SDPBackend.MATH, backward),
+                                  "explicit": attention(None, backward)}, args.repeats)
 
     for name, row in results.items():
         print(f"{name:24} " + "  ".join(f"{k} {v:.2f}" for k, v in row.items()))

@@ -2,15 +2,15 @@
 
 Runs the default config (the speed switches on) and the plain fp32 path side by side in one process, with
 parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and a
-floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (K = 384, like most of
-the model's matmuls; measured first), what the same math costs here unless its matmuls run faster than oneDNN's.
-A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``): larger K runs faster, so the floor is one of these
-shapes, not of the hardware. The last line is one JSON object
+floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (11520x384 @ 384x1536,
+into a preallocated output; measured first): what the same math would cost if every op ran as fast as that
+matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The last line is one JSON object
 ``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...,
 "update_gflop": ..., "floor_s": ...}, ...}``.
 
     uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
     uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
+    uv run python benchmarks/slac_update.py --encoders vtt --against vtt_explicit_attention_on_cpu=False  # A/B
 
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
@@ -60,16 +60,32 @@ def update_gflop(slac: SLAC, replay: SequenceReplay) -> float:
 
 def bf16_matmul_gflops(m: int = 11520, k: int = 384, n: int = 1536) -> float:
     """What this CPU sustains on a bf16 (m x k) @ (k x n) matmul. The default is VTT-block sized (K = 384, like
-    most of the model's matmuls): the rate the floor uses. A 4096^3 one shows what larger K reaches."""
+    most of the model's matmuls): the rate the floor uses. The fastest of 15 calls: a floor is a best case, and
+    on a shared machine the fastest call is the least disturbed one."""
     a, b = torch.randn(m, k, dtype=torch.bfloat16), torch.randn(k, n, dtype=torch.bfloat16)
+    # into one preallocated output: a fresh one per call would time the kernel's page faults too (glibc mmaps
+    # blocks this large unless reuse_freed_memory is on, and this runs before any SLAC is built)
+    out = torch.empty(m, n, dtype=torch.bfloat16)
     for _ in range(3):
-        a @ b
+        torch.matmul(a, b, out=out)
     times = []
-    for _ in range(7):
+    for _ in range(15):
         t0 = time.perf_counter()
-        a @ b
+        torch.matmul(a, b, out=out)
         times.append(time.perf_counter() - t0)
-    return 2 * m * k * n / statistics.median(times) / 1e9
+    return 2 * m * k * n / min(times) / 1e9
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """FIELD=VALUE strings -> {field: value}, the value read as a Python literal where it is one."""
+    overrides = {}
+    for item in items:
+        key, value = item.split("=", 1)
+        try:
+            overrides[key] = eval(value, {})  # noqa: S307 - a developer's command line
+        except Exception:  # noqa: BLE001
+            overrides[key] = value
+    return overrides
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,15 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
+    parser.add_argument("--against", nargs="*", default=None, metavar="FIELD=VALUE",
+                        help="instead of the plain path, alternate with the fast path plus these overrides (an A/B "
+                             "of one switch under the same load), e.g. --against bf16_autocast=False")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    overrides = {}
-    for item in args.set:
-        key, value = item.split("=", 1)
-        try:
-            overrides[key] = eval(value, {})  # noqa: S307 - a developer's command line
-        except Exception:  # noqa: BLE001
-            overrides[key] = value
+    overrides, against = parse_overrides(args.set), parse_overrides(args.against or [])
     action_dim, history_len = 3, 25
     results = {}
     peak = bf16_matmul_gflops()
@@ -99,12 +112,16 @@ def main(argv: list[str] | None = None) -> int:
           f"bf16 matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that rate), "
           f"{square:.0f} GFLOP/s at 4096^3")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
-              f"{'cpu s':>7} {'plain s':>8} {'speedup':>8} {'ref s':>8} {'vs ref':>7} {'target':>7}")
+              f"{'cpu s':>7} {'plain s' if args.against is None else 'B s':>8} {'speedup':>8} {'ref s':>8} "
+              f"{'vs ref':>7} {'target':>7}")
     print(header)
     for name in args.encoders.split(","):
         torch.manual_seed(0)
         fast_cfg = SlacConfig(encoder=name, **overrides)
-        paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
+        if args.against is not None:
+            paths = {"fast": fast_cfg, "against": SlacConfig(encoder=name, **{**overrides, **against})}
+        else:
+            paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
         slacs = {k: SLAC(cfg, action_dim, history_len) for k, cfg in paths.items()}
         replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
         for slac in slacs.values():
@@ -130,14 +147,15 @@ def main(argv: list[str] | None = None) -> int:
         row["floor_s"] = round(row["update_gflop"] / peak, 4)
         row["bf16_matmul_gflops"] = round(peak, 1)
         row["bf16_matmul_gflops_4096"] = round(square, 1)
-        if "plain" in wall:
-            row["plain_update_s"] = round(statistics.median(wall["plain"]), 4)
-            row["speedup"] = round(row["plain_update_s"] / row["update_s"], 2)
+        other = next((key for key in wall if key != "fast"), None)  # "plain", "against" or none
+        if other:
+            row[f"{other}_update_s"] = round(statistics.median(wall[other]), 4)
+            row["speedup"] = round(row[f"{other}_update_s"] / row["update_s"], 2)
         ref = sum(REFERENCE_S[name]) if name in REFERENCE_S else None
         results[name] = row
         print(f"{name:8} {row['params']:>9} {row['mflops_per_frame']:>9.1f} {row['update_gflop']:>9.1f} "
               f"{row['floor_s']:>8.3f} {row['update_s']:>8.3f} "
-              f"{row['cpu_s']:>7.3f} {row.get('plain_update_s', float('nan')):>8.3f} "
+              f"{row['cpu_s']:>7.3f} {row.get(f'{other}_update_s', float('nan')):>8.3f} "
               f"{row.get('speedup', float('nan')):>8.2f} {ref if ref else float('nan'):>8.2f} "
               f"{(ref / row['update_s']) if ref else float('nan'):>7.2f} {TARGET_S.get(name, float('nan')):>7.2f}",
               flush=True)

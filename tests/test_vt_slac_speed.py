@@ -10,8 +10,9 @@
   batch after the model step, besides the windows being drawn from the model batch's sequences): rtol 1e-4.
 - compile: torch.compile'd encoder and decoder equal eager: rtol 1e-4.
 - fused_adam (torch's fused Adam kernel): the same weights as the per-tensor Adam after two updates: rtol 1e-4.
-- vtt_math_attention_for_training (SDPA's math backend where gradients are on): the same model losses and
-  gradients as the default backend, fp32: rtol 1e-4.
+- vtt_explicit_attention_on_cpu (softmax(q k^T / sqrt(d)) v written out instead of scaled_dot_product_attention):
+  the same attention as SDPA (fp32 rtol 1e-4; bf16 within 1 % relative L2, as SDPA's own bf16 kernels), and the
+  same model losses and encoder gradients, fp32: rtol 1e-4.
 - reuse_freed_memory (glibc keeps freed blocks in the heap): building a SLAC turns it on, after which a 64 MiB
   tensor comes from the heap instead of a new mmap, and memory freed by one update is reused by the next.
 - the image NLL as one squared-error kernel (always on, not a switch): the elementwise Gaussian NLL's sum and
@@ -129,10 +130,27 @@ def test_fused_adam_matches_per_tensor_adam():
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
 
 
-def test_vtt_math_attention_backend_matches_the_default_backend():
+def test_explicit_attention_is_scaled_dot_product_attention():
+    from vt_slac.encoders.vtt import explicit_attention
+
+    gen = torch.Generator().manual_seed(0)
+    q, k, v = (torch.randn(6, 8, 40, 48, generator=gen) * 2 for _ in range(3))
+    reference = torch.nn.functional.scaled_dot_product_attention(q, k, v)
+    torch.testing.assert_close(explicit_attention(q, k, v), reference, rtol=1e-4, atol=1e-5)
+    # bf16 inputs, as under autocast: within what SDPA's own bf16 kernels give
+    bf16 = [t.bfloat16() for t in (q, k, v)]
+    error = lambda out: float((out.float() - reference).norm() / reference.norm())  # noqa: E731
+    sdpa_error = error(torch.nn.functional.scaled_dot_product_attention(*bf16))
+    assert error(explicit_attention(*bf16)) < max(0.01, 2 * sdpa_error)
+    # one query token against all keys (the negatives' last VTT block)
+    torch.testing.assert_close(explicit_attention(q[:, :, -2:-1], k, v), reference[:, :, -2:-1], rtol=1e-4, atol=1e-5)
+
+
+def test_vtt_explicit_attention_matches_scaled_dot_product_attention():
     common = dict(encoder="vtt", bf16_autocast=False, ac_windows_per_sequence=1, share_model_frames=False)
-    fast, plain = _pair({"vtt_math_attention_for_training": True}, {"vtt_math_attention_for_training": False},
+    fast, plain = _pair({"vtt_explicit_attention_on_cpu": True}, {"vtt_explicit_attention_on_cpu": False},
                         **common)
+    assert fast.encoder.blocks[0].attn.explicit_on_cpu and not plain.encoder.blocks[0].attn.explicit_on_cpu
     batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
     grads = {}
     for key, slac in (("fast", fast), ("plain", plain)):
@@ -195,7 +213,7 @@ def test_fused_image_nll_equals_elementwise_gaussian_nll():
 def test_plain_config_turns_every_switch_off():
     plain = tiny_config().plain()
     assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
-    assert not plain.fused_adam and not plain.vtt_math_attention_for_training and not plain.reuse_freed_memory
+    assert not plain.fused_adam and not plain.vtt_explicit_attention_on_cpu and not plain.reuse_freed_memory
     assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
 
 

@@ -82,9 +82,10 @@ class SlacConfig:
     share_model_frames: bool = True
     compile: bool = False  # torch.compile the encoder and decoder
     fused_adam: bool = True  # torch's fused Adam kernel: one pass over all parameters instead of a loop per tensor
-    # VTT on CPU: scaled_dot_product_attention's math backend wherever gradients are on (its bf16 flash backward
-    # is 3-4x slower at 40 tokens); acting and the no-grad actor-critic frames keep the default (flash) backend
-    vtt_math_attention_for_training: bool = True
+    # VTT on CPU: attention as softmax(q k^T / sqrt(d)) v written out (encoders/vtt.py, explicit_attention)
+    # instead of scaled_dot_product_attention, whose CPU kernels are slower at 40 tokens (the flash backward in
+    # bf16, the math backend's fp32 upcast); other devices always use scaled_dot_product_attention
+    vtt_explicit_attention_on_cpu: bool = True
     # glibc: keep freed activation blocks in the heap for the next update instead of unmapping them
     # (vt_slac/cpu_memory.py); process-wide, applied when a SLAC is built
     reuse_freed_memory: bool = True
@@ -155,7 +156,7 @@ class SlacConfig:
     def plain(self) -> "SlacConfig":
         """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
         return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
-                             "compile": False, "fused_adam": False, "vtt_math_attention_for_training": False,
+                             "compile": False, "fused_adam": False, "vtt_explicit_attention_on_cpu": False,
                              "reuse_freed_memory": False,
                              "ac_windows_per_sequence": 1, "share_model_frames": False})
 

@@ -4,7 +4,8 @@
 - tactile: the 6-D wrench projected to 2 tokens;
 - a learnable alignment token and a learnable contact token; learned position embeddings;
 - 6 pre-norm transformer blocks (width 384, 8 heads, MLP ratio 4) with
-  ``torch.nn.functional.scaled_dot_product_attention``, a final LayerNorm;
+  ``torch.nn.functional.scaled_dot_product_attention`` (on CPU, by default, the same formula written out:
+  ``explicit_attention``), a final LayerNorm;
 - every image/tactile token compressed 384 -> 96 -> 32, the flattened tokens through an MLP -> 640 -> 288 (the
   feature); the alignment and contact heads read their own tokens.
 
@@ -14,12 +15,9 @@ negatives run the transformer again on the mismatched pairs (the last block only
 
 from __future__ import annotations
 
-import contextlib
-
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torch.nn.attention import SDPBackend, sdpa_kernel
 
 from vt_slac.config import SlacConfig
 from vt_slac.encoders.base import LEAKY_SLOPE, VisuoTactileEncoder, scale_wrench
@@ -29,13 +27,25 @@ TOKEN_COMPRESSION = (96, 32)
 FEATURE_HIDDEN = 640
 
 
+def explicit_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """softmax(q k^T / sqrt(d)) v written out: what ``scaled_dot_product_attention`` computes (no mask, no dropout).
+
+    On CPU at VTT's sizes (40 tokens, head dim 48) torch's SDPA kernels are the slow part: the flash kernel's
+    bf16 backward, and the math backend's fp32 upcast and fully-masked-row checks, which this has no use for
+    (no mask). These two batched matmuls and a softmax took about a third of the math backend's time for forward
+    + backward and half the flash kernel's for forward only (benchmarks/slac_kernels.py; docs/policies.md).
+    """
+    scores = (q * q.shape[-1] ** -0.5) @ k.transpose(-2, -1)
+    return torch.softmax(scores, dim=-1) @ v
+
+
 class SelfAttention(nn.Module):
-    def __init__(self, width: int, heads: int, math_backend_for_training: bool = False):
+    def __init__(self, width: int, heads: int, explicit_on_cpu: bool = False):
         super().__init__()
         self.heads = heads
         self.qkv = nn.Linear(width, 3 * width)
         self.proj = nn.Linear(width, width)
-        self.math_backend_for_training = math_backend_for_training
+        self.explicit_on_cpu = explicit_on_cpu
 
     def forward(self, x: torch.Tensor, query: int | None = None) -> torch.Tensor:
         """(n, tokens, width) -> the same; with ``query``, only that token's output (n, 1, width)."""
@@ -49,11 +59,9 @@ class SelfAttention(nn.Module):
             b_q, b_kv = self.qkv.bias.split((width, 2 * width))
             q = split(F.linear(x[:, query: query + 1], w_q, b_q))
             k, v = (split(t) for t in F.linear(x, w_kv, b_kv).chunk(2, dim=-1))
-        # torch's CPU flash-attention backward in bf16 is 3-4x slower than the math backend at VTT's sizes
-        # (40 tokens, head dim 48; benchmarks/slac_kernels.py), while its forward is faster: so the math backend
-        # where a backward follows, the default choice (flash) everywhere else.
-        use_math = self.math_backend_for_training and x.device.type == "cpu" and torch.is_grad_enabled()
-        with sdpa_kernel(SDPBackend.MATH) if use_math else contextlib.nullcontext():
+        if self.explicit_on_cpu and x.device.type == "cpu":
+            out = explicit_attention(q, k, v)
+        else:
             out = F.scaled_dot_product_attention(q, k, v)  # (n, heads, queries, head_dim)
         return self.proj(out.transpose(1, 2).reshape(n, -1, width))
 
@@ -61,11 +69,11 @@ class SelfAttention(nn.Module):
 class Block(nn.Module):
     """Pre-norm transformer block."""
 
-    def __init__(self, width: int, heads: int, mlp_ratio: float, math_attention_for_training: bool = False):
+    def __init__(self, width: int, heads: int, mlp_ratio: float, explicit_attention_on_cpu: bool = False):
         super().__init__()
         hidden = int(width * mlp_ratio)
         self.norm1 = nn.LayerNorm(width)
-        self.attn = SelfAttention(width, heads, math_attention_for_training)
+        self.attn = SelfAttention(width, heads, explicit_attention_on_cpu)
         self.norm2 = nn.LayerNorm(width)
         self.mlp = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width))
 
@@ -91,7 +99,7 @@ class VTTEncoder(VisuoTactileEncoder):
         nn.init.trunc_normal_(self.align_token, std=0.02)
         nn.init.trunc_normal_(self.contact_token, std=0.02)
         self.blocks = nn.Sequential(*[Block(width, config.vtt_heads, config.vtt_mlp_ratio,
-                                            config.vtt_math_attention_for_training)
+                                            config.vtt_explicit_attention_on_cpu)
                                       for _ in range(config.vtt_depth)])
         self.norm = nn.LayerNorm(width)
         mid, small = TOKEN_COMPRESSION
