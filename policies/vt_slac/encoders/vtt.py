@@ -109,12 +109,15 @@ class VTTEncoder(VisuoTactileEncoder):
         self.align_head = nn.Linear(width, 1)
         self.contact_head = nn.Linear(width, 1)
 
-    def _tokens(self, images, wrench):
-        """The input tokens: image patches, tactile, alignment, contact (n, num_tokens + 2, width)."""
-        n = images.shape[0]
+    def _patches(self, images):
+        """(n, 3, H, W) -> the image patch embeddings (n, P, width)."""
         if self.config.channels_last:
             images = images.contiguous(memory_format=torch.channels_last)
-        patches = self.patch_embed(images).flatten(2).transpose(1, 2)  # (n, P, width)
+        return self.patch_embed(images).flatten(2).transpose(1, 2)
+
+    def _tokens(self, patches, wrench):
+        """The input tokens: image patches, tactile, alignment, contact (n, num_tokens + 2, width)."""
+        n = patches.shape[0]
         tactile = self.tactile_embed(scale_wrench(wrench, self.config.force_normalization))
         tactile = tactile.view(n, TACTILE_TOKENS, -1).to(patches.dtype)
         special = torch.cat([self.align_token, self.contact_token], dim=1).expand(n, -1, -1).to(patches.dtype)
@@ -126,14 +129,15 @@ class VTTEncoder(VisuoTactileEncoder):
         return feature, self.align_head(tokens[:, -2]), self.contact_head(tokens[:, -1])
 
     def _forward_flat(self, images, wrench, wrench_history):
-        return self._heads(self.blocks(self._tokens(images, wrench)))
+        return self._heads(self.blocks(self._tokens(self._patches(images), wrench)))
 
     def forward_with_negatives(self, images, wrench, wrench_history, negative_source):
         batch, steps = images.shape[:2]
         num_neg, num_pos = negative_source.shape[0], batch * steps
-        neg_images = images[:num_neg].flatten(0, 1)
+        # a negative's images are those of one of the first num_neg sequences: their patches are computed once
+        patches = self._patches(images.flatten(0, 1))
         # one pass over positives and negatives together: bigger matmuls, one call per layer
-        tokens = self._tokens(torch.cat([images.flatten(0, 1), neg_images]),
+        tokens = self._tokens(torch.cat([patches, patches[: num_neg * steps]]),
                               torch.cat([wrench.flatten(0, 1), wrench[negative_source].flatten(0, 1)]))
         tokens = self.blocks[:-1](tokens)
         last = self.blocks[-1]
