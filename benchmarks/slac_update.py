@@ -11,6 +11,7 @@ matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The las
     uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
     uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
     uv run python benchmarks/slac_update.py --encoders vtt --against vtt_explicit_attention_on_cpu=False  # A/B
+    uv run python benchmarks/slac_update.py --encoders concat --no-plain --profile 15   # where the time goes
 
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
@@ -76,6 +77,19 @@ def bf16_matmul_gflops(m: int = 11520, k: int = 384, n: int = 1536) -> float:
     return 2 * m * k * n / min(times) / 1e9
 
 
+def print_profile(slac: SLAC, replay: SequenceReplay, rows: int) -> None:
+    """torch.profiler over one update: the ``rows`` costliest ops (self CPU ms, calls) and the aten op count."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        slac.update(replay)
+    ops = sorted((e for e in prof.key_averages() if e.key.startswith("aten::")), key=lambda e: -e.self_cpu_time_total)
+    print(f"  profile of one {slac.config.encoder} update: {sum(e.count for e in ops)} aten op calls "
+          f"(nested included), {sum(e.self_cpu_time_total for e in ops) / 1e3:.0f} ms self CPU")
+    for e in ops[:rows]:
+        print(f"    {e.key:42} {e.self_cpu_time_total / 1e3:9.1f} ms {e.count:6d} calls")
+
+
 def parse_overrides(items: list[str]) -> dict:
     """FIELD=VALUE strings -> {field: value}, the value read as a Python literal where it is one."""
     overrides = {}
@@ -98,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
+    parser.add_argument("--profile", type=int, default=0, metavar="N",
+                        help="after timing, profile one fast update (torch.profiler) and print its N costliest ops "
+                             "by self CPU time, and how many aten ops it ran")
     parser.add_argument("--against", nargs="*", default=None, metavar="FIELD=VALUE",
                         help="instead of the plain path, alternate with the fast path plus these overrides (an A/B "
                              "of one switch under the same load), e.g. --against bf16_autocast=False")
@@ -159,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{row.get('speedup', float('nan')):>8.2f} {ref if ref else float('nan'):>8.2f} "
               f"{(ref / row['update_s']) if ref else float('nan'):>7.2f} {TARGET_S.get(name, float('nan')):>7.2f}",
               flush=True)
+        if args.profile:
+            print_profile(fast, replay, args.profile)
     print(json.dumps(results))
     return 0
 
