@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import sys
 import time
@@ -90,6 +91,22 @@ def print_profile(slac: SLAC, replay: SequenceReplay, rows: int) -> None:
         print(f"    {e.key:42} {e.self_cpu_time_total / 1e3:9.1f} ms {e.count:6d} calls")
 
 
+def minor_faults() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
+
+def warm_up(slac: SLAC, replay: SequenceReplay, at_least: int, at_most: int, quiet_faults: int = 1024) -> int:
+    """Untimed updates until the heap stops growing: ``at_least`` of them, then more while an update page-faults
+    more than ``quiet_faults`` pages (4 MiB) in, up to ``at_most``. Returns how many ran."""
+    done, faulted = 0, quiet_faults + 1
+    while done < at_least or (done < at_most and faulted > quiet_faults):
+        before = minor_faults()
+        slac.update(replay)
+        faulted = minor_faults() - before
+        done += 1
+    return done
+
+
 def parse_overrides(items: list[str]) -> dict:
     """FIELD=VALUE strings -> {field: value}, the value read as a Python literal where it is one."""
     overrides = {}
@@ -109,6 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed updates per path (after warm-up)")
     parser.add_argument("--warmup", type=int, default=4,
                         help="untimed updates first: oneDNN creates its kernels during the first 2-3 updates")
+    parser.add_argument("--max-warmup", type=int, default=12,
+                        help="after --warmup, keep warming up (to this many updates per path) while an update still "
+                             "page-faults new heap in: VTT's heap keeps growing for ~6 updates, and on this VM each "
+                             "fault costs ~30 us of system time")
     parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
@@ -141,9 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
         slacs = {k: SLAC(cfg, action_dim, history_len) for k, cfg in paths.items()}
         replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
-        for slac in slacs.values():
-            for _ in range(args.warmup):
-                slac.update(replay)
+        warmups = {key: warm_up(slac, replay, args.warmup, args.max_warmup) for key, slac in slacs.items()}
         wall = {k: [] for k in slacs}
         cpu = {k: [] for k in slacs}
         for _ in range(args.repeats):
@@ -156,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         row = {
             "update_s": round(statistics.median(wall["fast"]), 4),
             "cpu_s": round(statistics.median(cpu["fast"]), 4),
+            "warmup_updates": warmups,
             "params": sum(p.numel() for p in fast.parameters() if p.requires_grad),
             "encoder_params": sum(p.numel() for p in fast.encoder.parameters()),
             "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),

@@ -20,6 +20,10 @@
 """
 
 import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -27,6 +31,7 @@ import torch
 from vt_slac import ENCODERS, SLAC
 from vt_slac import constants as C
 from vt_slac.algorithm import windows
+from vt_slac.encoders.vtt import explicit_attention
 from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5
@@ -131,8 +136,6 @@ def test_fused_adam_matches_per_tensor_adam():
 
 
 def test_explicit_attention_is_scaled_dot_product_attention():
-    from vt_slac.encoders.vtt import explicit_attention
-
     gen = torch.Generator().manual_seed(0)
     q, k, v = (torch.randn(6, 8, 40, 48, generator=gen) * 2 for _ in range(3))
     reference = torch.nn.functional.scaled_dot_product_attention(q, k, v)
@@ -184,9 +187,6 @@ print(grows_mmapped())
 
 
 def test_reuse_freed_memory_serves_large_tensors_from_the_heap():
-    import subprocess
-    import sys
-
     from vt_slac.cpu_memory import mmapped_bytes
 
     if mmapped_bytes() is None:
@@ -232,25 +232,37 @@ TINY_BENCHMARK_SIZES = ["image_size=28", "vtt_patch_size=14", "vtt_depth=1", "vt
                         "z2_dim=16", "latent_hidden_dim=16", "ac_hidden_dim=16"]
 
 
-def _run_benchmark(name: str, *args: str) -> dict:
-    import json
-    import subprocess
-    import sys
-    from pathlib import Path
-
+def _run_script(name: str, *args: str) -> str:
+    """A benchmark script's stdout."""
     script = Path(__file__).resolve().parents[1] / "benchmarks" / name
-    out = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300,
-                         check=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300,
+                          check=True).stdout
+
+
+def _run_benchmark(name: str, *args: str) -> dict:
+    """The JSON object a benchmark script prints last."""
+    return json.loads(_run_script(name, *args).strip().splitlines()[-1])
 
 
 def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
     results = _run_benchmark("slac_update.py", "--encoders", "fusion,vtt", "--threads", "1", "--warmup", "1",
-                             "--repeats", "1", "--set", *TINY_BENCHMARK_SIZES)
+                             "--max-warmup", "3", "--repeats", "1", "--set", *TINY_BENCHMARK_SIZES)
     for name in ("fusion", "vtt"):
         row = results[name]
         assert row["update_s"] > 0 and row["plain_update_s"] > 0 and row["params"] > 0
         assert row["update_gflop"] > 0 and 0 < row["floor_s"] < row["update_s"]
+        assert set(row["warmup_updates"]) == {"fast", "plain"} and all(1 <= n <= 3 for n in row["warmup_updates"].values())
+
+
+def test_slac_update_benchmark_ab_of_one_switch_and_profile():
+    out = _run_script("slac_update.py", "--encoders", "fusion", "--threads", "1", "--warmup", "1", "--max-warmup", "1",
+                      "--repeats", "1", "--set", *TINY_BENCHMARK_SIZES, "--against", "bf16_autocast=False",
+                      "--profile", "3")
+    row = json.loads(out.strip().splitlines()[-1])["fusion"]
+    assert row["against_update_s"] > 0 and "plain_update_s" not in row
+    assert row["speedup"] == pytest.approx(row["against_update_s"] / row["update_s"], rel=1e-2)
+    profile = [line for line in out.splitlines() if line.strip().startswith("aten::")]
+    assert "profile of one fusion update" in out and len(profile) == 3
 
 
 def test_allocator_ab_benchmark_compares_both_settings():
