@@ -15,6 +15,8 @@ matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The las
 
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
+Each path warms up until its heap stops growing (``warmup_updates``); ``timed_fault_mib`` is the heap still paged
+in during the timed updates (each fault costs ~30 us of system time on this project's VM).
 glibc's malloc thresholds are process-wide, so both paths run with ``reuse_freed_memory`` (vt_slac/cpu_memory.py,
 turned on by the first SLAC built); ``--set reuse_freed_memory=False`` runs a process with glibc's defaults.
 """
@@ -165,17 +167,20 @@ def main(argv: list[str] | None = None) -> int:
         warmups = {key: warm_up(slac, replay, args.warmup, args.max_warmup) for key, slac in slacs.items()}
         wall = {k: [] for k in slacs}
         cpu = {k: [] for k in slacs}
+        faults = {k: 0 for k in slacs}  # minor page faults in the timed updates: new heap paged in
         for _ in range(args.repeats):
             for key, slac in slacs.items():  # alternate: the same load for both paths
-                t0, c0 = time.perf_counter(), time.process_time()
+                t0, c0, f0 = time.perf_counter(), time.process_time(), minor_faults()
                 slac.update(replay)
                 wall[key].append(time.perf_counter() - t0)
                 cpu[key].append(time.process_time() - c0)
+                faults[key] += minor_faults() - f0
         fast = slacs["fast"]
         row = {
             "update_s": round(statistics.median(wall["fast"]), 4),
             "cpu_s": round(statistics.median(cpu["fast"]), 4),
             "warmup_updates": warmups,
+            "timed_fault_mib": {k: round(n * resource.getpagesize() / 2**20, 1) for k, n in faults.items()},
             "params": sum(p.numel() for p in fast.parameters() if p.requires_grad),
             "encoder_params": sum(p.numel() for p in fast.encoder.parameters()),
             "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),

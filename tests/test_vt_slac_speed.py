@@ -251,7 +251,8 @@ def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
         row = results[name]
         assert row["update_s"] > 0 and row["plain_update_s"] > 0 and row["params"] > 0
         assert row["update_gflop"] > 0 and 0 < row["floor_s"] < row["update_s"]
-        assert set(row["warmup_updates"]) == {"fast", "plain"} and all(1 <= n <= 3 for n in row["warmup_updates"].values())
+        assert set(row["warmup_updates"]) == {"fast", "plain"} == set(row["timed_fault_mib"])
+        assert all(1 <= n <= 3 for n in row["warmup_updates"].values())
 
 
 def test_slac_update_benchmark_ab_of_one_switch_and_profile():
