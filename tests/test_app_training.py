@@ -154,7 +154,10 @@ def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
     loaded = ckpt.load_checkpoint(run_dir)
     counters = loaded.trainer_state["counters"]
     assert counters["env_steps"] > 100 and counters["pretrain_updates"] == 10
-    assert loaded.replay_state["size"] == counters["env_steps"] + counters["episodes"] + 1
+    # every finished episode stored its steps + 1 frames; an open one its reset frame and steps so far. The signal
+    # can land exactly between two episodes (the next reset is lazy), and then no episode is open.
+    open_episode = int(loaded.replay_state["current_step"]) >= 0
+    assert loaded.replay_state["size"] == counters["env_steps"] + counters["episodes"] + open_episode
 
 
 def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, monkeypatch):
