@@ -22,8 +22,10 @@ SLAC_UPDATE = Path(__file__).resolve().parent / "slac_update.py"
 
 
 def one_run(args: argparse.Namespace, reuse: bool) -> dict[str, float]:
+    # a fixed warm-up: with glibc's defaults every update page-faults, so slac_update's wait for a quiet heap
+    # would run to --max-warmup for that setting only
     cmd = [sys.executable, str(SLAC_UPDATE), "--encoders", args.encoders, "--no-plain", "--repeats", str(args.repeats),
-           "--warmup", str(args.warmup), "--threads", str(args.threads),
+           "--warmup", str(args.warmup), "--max-warmup", str(args.warmup), "--threads", str(args.threads),
            "--set", f"reuse_freed_memory={reuse}", *args.set]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return {name: row["update_s"] for name, row in json.loads(out.strip().splitlines()[-1]).items()}

@@ -239,9 +239,13 @@ def _run_script(name: str, *args: str) -> str:
                           check=True).stdout
 
 
-def _run_benchmark(name: str, *args: str) -> dict:
+def _last_json(stdout: str) -> dict:
     """The JSON object a benchmark script prints last."""
-    return json.loads(_run_script(name, *args).strip().splitlines()[-1])
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def _run_benchmark(name: str, *args: str) -> dict:
+    return _last_json(_run_script(name, *args))
 
 
 def test_slac_update_benchmark_runs_and_ends_with_its_json_line():
@@ -259,7 +263,7 @@ def test_slac_update_benchmark_ab_of_one_switch_and_profile():
     out = _run_script("slac_update.py", "--encoders", "fusion", "--threads", "1", "--warmup", "1", "--max-warmup", "1",
                       "--repeats", "1", "--set", *TINY_BENCHMARK_SIZES, "--against", "bf16_autocast=False",
                       "--profile", "3")
-    row = json.loads(out.strip().splitlines()[-1])["fusion"]
+    row = _last_json(out)["fusion"]
     assert row["against_update_s"] > 0 and "plain_update_s" not in row
     assert row["speedup"] == pytest.approx(row["against_update_s"] / row["update_s"], rel=1e-2)
     profile = [line for line in out.splitlines() if line.strip().startswith("aten::")]
