@@ -59,6 +59,30 @@ def test_negatives_agree_with_forward_on_the_positive_pairs(name):
     torch.testing.assert_close(align_neg, mismatched, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("depth", [1, 2])
+def test_vtt_negatives_have_the_gradients_of_separate_passes(depth):
+    # forward_with_negatives gathers the negatives' first-block tokens and q/k/v projections from the positives'
+    # and runs the last block for the alignment token alone: the same losses and gradients as two plain passes
+    config = tiny_config(encoder="vtt", vtt_depth=depth)
+    encoder = make_encoder("vtt", config, K)
+    images, wrench, history = _inputs(3, 2, config.image_size, torch.Generator().manual_seed(0))
+    source = torch.tensor([2, 0])
+    gen = torch.Generator().manual_seed(1)
+    weights = [torch.randn(3, 2, config.feature_dim, generator=gen), *(torch.randn(n, 2, 1, generator=gen)
+                                                                      for n in (3, 3, 2))]
+
+    def grads(outputs):
+        encoder.zero_grad()
+        sum((w * out).sum() for w, out in zip(weights, outputs)).backward()
+        return {name: p.grad.clone() for name, p in encoder.named_parameters()}
+
+    gathered = grads(encoder.forward_with_negatives(images, wrench, history, source))
+    separate = grads((*encoder(images, wrench, history), encoder(images[:2], wrench[source], history[source])[1]))
+    assert gathered.keys() == separate.keys()
+    for name, grad in gathered.items():
+        torch.testing.assert_close(grad, separate[name], rtol=1e-4, atol=1e-6, msg=name)
+
+
 def test_unknown_encoder_lists_valid_ones():
     with pytest.raises(ValueError, match="fusion, vtt, poe, concat"):
         SlacConfig(encoder="resnet")

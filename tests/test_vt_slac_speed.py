@@ -13,6 +13,9 @@
 - vtt_explicit_attention_on_cpu (softmax(q k^T / sqrt(d)) v written out instead of scaled_dot_product_attention):
   the same attention as SDPA (fp32 rtol 1e-4; bf16 within 1 % relative L2, as SDPA's own bf16 kernels), and the
   same model losses and encoder gradients, fp32: rtol 1e-4.
+- vtt_matmul_rewrites (the patch embedding as a matmul over the cut-out patches, the attention scale folded into
+  the query weights, biases added after the matmul on CPU): the same model losses and encoder gradients, fp32:
+  rtol 1e-4 (in bf16 it is covered by the bf16_autocast test, which runs with it on).
 - reuse_freed_memory (glibc keeps freed blocks in the heap): building a SLAC turns it on, after which a 64 MiB
   tensor comes from the heap instead of a new mmap, and memory freed by one update is reused by the next.
 - the image NLL as one squared-error kernel (always on, not a switch): the elementwise Gaussian NLL's sum and
@@ -149,22 +152,38 @@ def test_explicit_attention_is_scaled_dot_product_attention():
     torch.testing.assert_close(explicit_attention(q[:, :, -2:-1], k, v), reference[:, :, -2:-1], rtol=1e-4, atol=1e-5)
 
 
+def _model_loss_and_encoder_grads(slac, batch) -> dict[str, torch.Tensor]:
+    torch.manual_seed(1)
+    losses = slac.model_losses(batch)[0]
+    losses["model_loss"].backward()
+    grads = {name: p.grad.clone() for name, p in slac.encoder.named_parameters() if p.grad is not None}
+    return {**grads, "losses": torch.stack([v.detach() for v in losses.values()])}
+
+
+def _assert_same_model_losses_and_encoder_grads(fast, plain):
+    batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
+    got, expected = (_model_loss_and_encoder_grads(slac, batch) for slac in (fast, plain))
+    assert got.keys() == expected.keys() and len(got) > 10
+    for name, grad in got.items():
+        torch.testing.assert_close(grad, expected[name], rtol=1e-4, atol=1e-6, msg=name)
+
+
 def test_vtt_explicit_attention_matches_scaled_dot_product_attention():
     common = dict(encoder="vtt", bf16_autocast=False, ac_windows_per_sequence=1, share_model_frames=False)
     fast, plain = _pair({"vtt_explicit_attention_on_cpu": True}, {"vtt_explicit_attention_on_cpu": False},
                         **common)
     assert fast.encoder.blocks[0].attn.explicit_on_cpu and not plain.encoder.blocks[0].attn.explicit_on_cpu
-    batch = random_batch(fast.config, 4, A, K, generator=torch.Generator().manual_seed(0))
-    grads = {}
-    for key, slac in (("fast", fast), ("plain", plain)):
-        torch.manual_seed(1)
-        losses = slac.model_losses(batch)[0]
-        losses["model_loss"].backward()
-        grads[key] = {name: p.grad.clone() for name, p in slac.encoder.named_parameters() if p.grad is not None}
-        grads[key]["losses"] = torch.stack([v.detach() for v in losses.values()])
-    assert grads["fast"].keys() == grads["plain"].keys() and len(grads["fast"]) > 10
-    for name, grad in grads["fast"].items():
-        torch.testing.assert_close(grad, grads["plain"][name], rtol=1e-4, atol=1e-6, msg=name)
+    _assert_same_model_losses_and_encoder_grads(fast, plain)
+
+
+def test_vtt_matmul_rewrites_match_plain():
+    common = dict(encoder="vtt", bf16_autocast=False, ac_windows_per_sequence=1, share_model_frames=False)
+    fast, plain = _pair({"vtt_matmul_rewrites": True}, {"vtt_matmul_rewrites": False}, **common)
+    assert fast.encoder.blocks[0].attn.matmul_rewrites and not plain.encoder.blocks[0].attn.matmul_rewrites
+    _assert_same_model_losses_and_encoder_grads(fast, plain)
+    # the actor-critic features too (the encoder's plain forward, no negatives)
+    batch = random_batch(fast.config, 3, A, K, generator=torch.Generator().manual_seed(2))
+    torch.testing.assert_close(_features(fast, batch), _features(plain, batch), rtol=1e-4, atol=1e-5)
 
 
 _FRESH_PROCESS_ALLOCATIONS = """
@@ -214,6 +233,7 @@ def test_plain_config_turns_every_switch_off():
     plain = tiny_config().plain()
     assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
     assert not plain.fused_adam and not plain.vtt_explicit_attention_on_cpu and not plain.reuse_freed_memory
+    assert not plain.vtt_matmul_rewrites
     assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
 
 

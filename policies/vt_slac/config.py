@@ -86,6 +86,11 @@ class SlacConfig:
     # instead of scaled_dot_product_attention, whose CPU kernels are slower at 40 tokens (the flash backward in
     # bf16, the math backend's fp32 upcast); other devices always use scaled_dot_product_attention
     vtt_explicit_attention_on_cpu: bool = True
+    # VTT: the same sums as fewer or faster kernels (encoders/vtt.py): the patch embedding as one matmul over the
+    # cut-out patches instead of a strided conv, the 1/sqrt(head_dim) attention scale folded into the query
+    # weights instead of a pass over the queries, and on CPU each bias added after its matmul (a bf16 addmm with
+    # a bias ran slower than the matmul plus an add)
+    vtt_matmul_rewrites: bool = True
     # glibc: keep freed activation blocks in the heap for the next update instead of unmapping them
     # (vt_slac/cpu_memory.py); process-wide, applied when a SLAC is built
     reuse_freed_memory: bool = True
@@ -157,6 +162,7 @@ class SlacConfig:
         """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
         return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
                              "compile": False, "fused_adam": False, "vtt_explicit_attention_on_cpu": False,
+                             "vtt_matmul_rewrites": False,
                              "reuse_freed_memory": False,
                              "ac_windows_per_sequence": 1, "share_model_frames": False})
 
