@@ -15,7 +15,7 @@ are positives' tokens: the first block's LayerNorm and q/k/v projections are gat
 last block runs for the alignment token alone.
 
 ``SlacConfig.vtt_matmul_rewrites`` computes the same sums with fewer or faster kernels (see ``linear``,
-``SelfAttention._qkv_weights`` and ``VTTEncoder._patches``).
+``SelfAttention._q_and_kv_weights`` and ``VTTEncoder._patches``).
 """
 
 from __future__ import annotations
@@ -79,23 +79,23 @@ class SelfAttention(nn.Module):
         self.explicit_on_cpu = explicit_on_cpu
         self.matmul_rewrites = matmul_rewrites
 
-    def _qkv_weights(self):
-        """Weight and bias of q, k and v (each width rows); with ``matmul_rewrites`` q's come pre-scaled by
-        1/sqrt(head_dim): the scale then costs a pass over the 1152 x 384 weights, not over every query."""
+    def _q_and_kv_weights(self):
+        """(weight, bias) of q (width rows) and of k and v (2 width rows); with ``matmul_rewrites`` q's come
+        pre-scaled by 1/sqrt(head_dim): the scale then costs a pass over 384 x 384 weights, not over every query."""
         width = self.qkv.in_features
-        w_q, w_k, w_v = self.qkv.weight.split(width)
-        b_q, b_k, b_v = self.qkv.bias.split(width)
+        w_q, w_kv = self.qkv.weight.split((width, 2 * width))
+        b_q, b_kv = self.qkv.bias.split((width, 2 * width))
         if self.matmul_rewrites:
             scale = (width // self.heads) ** -0.5
             w_q, b_q = w_q * scale, b_q * scale
-        return (w_q, w_k, w_v), (b_q, b_k, b_v)
+        return (w_q, b_q), (w_kv, b_kv)
 
     def project(self, x: torch.Tensor) -> torch.Tensor:
         """(n, tokens, width) -> q, k, v side by side (n, tokens, 3 width)."""
-        (w_q, w_k, w_v), (b_q, b_k, b_v) = self._qkv_weights()
         if not self.matmul_rewrites:
             return self.qkv(x)
-        return linear(x, torch.cat([w_q, w_k, w_v]), torch.cat([b_q, b_k, b_v]), bias_after=True)
+        (w_q, b_q), (w_kv, b_kv) = self._q_and_kv_weights()
+        return linear(x, torch.cat([w_q, w_kv]), torch.cat([b_q, b_kv]), bias_after=True)
 
     def attend(self, qkv: torch.Tensor) -> torch.Tensor:
         """The projections of ``project`` -> the attention output (n, tokens, width)."""
@@ -108,10 +108,9 @@ class SelfAttention(nn.Module):
         all of them (the same weights)."""
         n, width = x.shape[0], x.shape[2]
         split = lambda t: t.view(n, -1, self.heads, width // self.heads).transpose(1, 2)  # noqa: E731
-        (w_q, w_k, w_v), (b_q, b_k, b_v) = self._qkv_weights()
+        (w_q, b_q), (w_kv, b_kv) = self._q_and_kv_weights()
         q = split(linear(x[:, query: query + 1], w_q, b_q, self.matmul_rewrites))
-        k, v = (split(t) for t in linear(x, torch.cat([w_k, w_v]), torch.cat([b_k, b_v]),
-                                         self.matmul_rewrites).chunk(2, dim=-1))
+        k, v = (split(t) for t in linear(x, w_kv, b_kv, self.matmul_rewrites).chunk(2, dim=-1))
         return self._output(q, k, v)
 
     def _output(self, q, k, v):
@@ -229,7 +228,7 @@ class VTTEncoder(VisuoTactileEncoder):
         as_negatives = lambda t: self._as_negatives(t, negative_source, steps)  # noqa: E731
         tokens = self._tokens(self._patches(images.flatten(0, 1)), wrench.flatten(0, 1))  # the positives'
         # then one pass over positives and negatives together: bigger matmuls, one call per layer
-        first, *middle, last = self.blocks if len(self.blocks) > 1 else (None, *self.blocks)
+        first, *middle, last = self.blocks if len(self.blocks) > 1 else (None, *self.blocks)  # depth 1: no first
         x = torch.cat([tokens, as_negatives(tokens)])
         if first is not None:  # the negatives' first q/k/v projections are the positives', gathered
             qkv = first.attn.project(first.norm1(tokens))
