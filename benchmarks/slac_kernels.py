@@ -7,6 +7,8 @@
   (the default) vs bf16 autocast (``bf16_decoder``);
 - a bf16 elementwise op on a VTT-MLP-sized activation (576 frames x 40 tokens x 1536) into a freshly allocated
   tensor, with glibc's default thresholds vs ``reuse_freed_memory`` (vt_slac/cpu_memory.py);
+- a bf16 linear layer at VTT's first MLP shape (576 frames x 40 tokens, 384 -> 1536), forward: ``addmm`` (the
+  bias folded into the matmul, what ``F.linear`` runs) vs ``mm`` and an in-place bias add (``vtt_matmul_rewrites``);
 - VTT's self-attention (576 frames, 8 heads, 40 tokens, head dim 48, bf16): ``scaled_dot_product_attention``'s
   flash and math backends vs ``explicit_attention`` (the same formula written out, the CPU default), forward +
   backward and forward only.
@@ -111,6 +113,12 @@ def main(argv: list[str] | None = None) -> int:
         setup={"glibc_default": lambda: reuse_freed_memory(False),
                "reuse_freed_memory": lambda: (reuse_freed_memory(), activation + 1)})
     reuse_freed_memory()
+
+    x = torch.randn(frames * tokens, width, dtype=torch.bfloat16)
+    weight, bias = torch.randn(4 * width, width, dtype=torch.bfloat16), torch.randn(4 * width, dtype=torch.bfloat16)
+    results["vtt_linear_fwd_ms"] = alternate({"addmm": lambda: F.linear(x, weight, bias),
+                                              "mm_then_bias": lambda: torch.mm(x, weight.t()).add_(bias)},
+                                             args.repeats)
 
     # leaf tensors made once: each call times attention (and its backward) only
     q, k, v = (torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16, requires_grad=True)

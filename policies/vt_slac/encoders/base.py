@@ -40,11 +40,15 @@ class ConvTrunk(nn.Module):
         """(N, 3, H, W) float -> (N, out_dim)."""
         if self.channels_last:
             # one copy into the layout and the dtype the first conv runs in (under autocast it would cast again)
-            dtype = torch.get_autocast_dtype(images.device.type) if torch.is_autocast_enabled(images.device.type) \
-                else images.dtype
-            images = images.to(dtype, memory_format=torch.channels_last)
+            images = images.to(compute_dtype(images), memory_format=torch.channels_last)
         # reshape, not view: a channels_last map is not contiguous in NCHW order
         return self.net(images).reshape(images.shape[0], -1)
+
+
+def compute_dtype(x: torch.Tensor) -> torch.dtype:
+    """The dtype a conv or matmul on ``x`` runs in: autocast's where it is on for ``x``'s device, else ``x``'s."""
+    device = x.device.type
+    return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else x.dtype
 
 
 def scale_wrench(wrench: torch.Tensor, force_normalization: float) -> torch.Tensor:

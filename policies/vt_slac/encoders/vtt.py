@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vt_slac.config import SlacConfig
-from vt_slac.encoders.base import LEAKY_SLOPE, VisuoTactileEncoder, scale_wrench
+from vt_slac.encoders.base import LEAKY_SLOPE, VisuoTactileEncoder, compute_dtype, scale_wrench
 
 TACTILE_TOKENS = 2
 TOKEN_COMPRESSION = (96, 32)
@@ -47,9 +47,9 @@ def explicit_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, scale:
 
 
 def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, bias_after: bool) -> torch.Tensor:
-    """``F.linear``; with ``bias_after`` on CPU, the matmul first and the bias added in place: under bf16
-    autocast torch's addmm (the bias folded into the matmul) ran slower than mm plus an add on this project's
-    CPU (docs/policies.md)."""
+    """``F.linear``; with ``bias_after`` on CPU, the matmul first and the bias added in place: in bf16 torch's
+    addmm (the bias folded into the matmul) ran slower than mm plus an add on this project's CPU
+    (benchmarks/slac_kernels.py, ``vtt_linear_fwd_ms``; docs/policies.md)."""
     if not (bias_after and x.device.type == "cpu"):
         return F.linear(x, weight, bias)
     out = torch.matmul(x, weight.t())  # the matmul's backward needs its inputs, not its output: add_ is safe
@@ -182,8 +182,7 @@ class VTTEncoder(VisuoTactileEncoder):
             # flattened as the conv weight is (channel, row, column), by the weight viewed (width, 3 p p)
             n, channels, height, width = images.shape
             p = self.config.vtt_patch_size
-            if torch.is_autocast_enabled(images.device.type):  # cast before cutting: one pass over half the bytes
-                images = images.to(torch.get_autocast_dtype(images.device.type))
+            images = images.to(compute_dtype(images))  # cast before cutting: the cut copies half the bytes
             cut = images.view(n, channels, height // p, p, width // p, p).permute(0, 2, 4, 1, 3, 5)
             weight = self.patch_embed.weight
             out = linear(cut.reshape(n * self.num_patches, -1), weight.flatten(1), self.patch_embed.bias,
@@ -237,7 +236,7 @@ class VTTEncoder(VisuoTactileEncoder):
             x = block(x)
         feature, align, contact = self._heads(last(x[:num_pos]))
         # a negative needs only its alignment logit: the last block computes just the alignment token's output
-        # (exactly what the full block gives that token; ~6 % of a VTT update's FLOPs saved)
+        # (exactly what the full block gives that token; 1700 -> 1620 GFLOP per update when it came in)
         align_neg = self.align_head(self.norm(last.forward_one(x[num_pos:], query=self.num_tokens)[:, 0]))
         unflat = lambda t, n: t.unflatten(0, (n, steps))  # noqa: E731
         return (unflat(feature, batch), unflat(align, batch), unflat(contact, batch), unflat(align_neg, num_neg))
