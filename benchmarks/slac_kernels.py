@@ -4,7 +4,8 @@
   NLL summed vs ``fixed_std_gaussian_nll_sum`` (one fused squared-error reduction);
 - one Adam step over the encoder + latent model parameters (the model optimizer): per-tensor loop vs fused;
 - the image decoder, forward + backward, on the 288 latents of a model batch (default ``decoder_channels``): fp32
-  (the default) vs bf16 autocast (``bf16_decoder``);
+  (the default) vs bf16 autocast (``bf16_decoder``), each with the transposed convs' biases inside oneDNN's conv
+  and added after it (``decoder_bias_after_conv``, the default);
 - a bf16 elementwise op on a VTT-MLP-sized activation (576 frames x 40 tokens x 1536) into a freshly allocated
   tensor, with glibc's default thresholds vs ``reuse_freed_memory`` (vt_slac/cpu_memory.py);
 - a bf16 linear layer at VTT's first MLP shape (576 frames x 40 tokens, 384 -> 1536), forward: ``addmm`` (the
@@ -29,6 +30,7 @@ import math
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -93,15 +95,19 @@ def main(argv: list[str] | None = None) -> int:
     results["model_adam_step_ms"] = alternate({name: opt.step for name, opt in adams.items()}, args.repeats)
 
     z = torch.randn(b, t, config.z1_dim + config.z2_dim)
+    decoders = {"bias_after": slac.latent.decoder,
+                "bias_in_conv": SLAC(replace(config, decoder_bias_after_conv=False), 3, 25).latent.decoder}
 
-    def decode(bf16: bool):
+    def decode(bf16: bool, decoder: torch.nn.Module):
         def run():
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                image = slac.latent.decoder(z)
+                image = decoder(z)
             image.float().sum().backward()
         return run
 
-    results["decoder_fwd_bwd_ms"] = alternate({"fp32": decode(False), "bf16": decode(True)}, args.repeats)
+    results["decoder_fwd_bwd_ms"] = alternate({
+        f"{precision}_{bias}": decode(precision == "bf16", decoder)
+        for precision in ("fp32", "bf16") for bias, decoder in decoders.items()}, args.repeats)
 
     frames, tokens, width, heads = 2 * b * t, 40, config.vtt_width, config.vtt_heads
     activation = torch.randn(frames * tokens, 4 * width, dtype=torch.bfloat16)

@@ -16,6 +16,8 @@
 - vtt_matmul_rewrites (the patch embedding as a matmul over the cut-out patches, the attention scale folded into
   the query weights, biases added after the matmul on CPU): the same model losses and encoder gradients, fp32:
   rtol 1e-4 (in bf16 it is covered by the bf16_autocast test, which runs with it on).
+- decoder_bias_after_conv (the decoder's transposed convs add their bias after oneDNN's conv): the same decoder
+  output and parameter gradients, fp32: rtol 1e-5.
 - reuse_freed_memory (glibc keeps freed blocks in the heap): building a SLAC turns it on, after which a 64 MiB
   tensor comes from the heap instead of a new mmap, and memory freed by one update is reused by the next.
 - the image NLL as one squared-error kernel (always on, not a switch): the elementwise Gaussian NLL's sum and
@@ -122,6 +124,30 @@ def test_shared_model_frames_equal_pre_step_encoder_features():
     assert fast_metrics == pytest.approx(ref_metrics, rel=1e-4, abs=1e-6)
     for (name, p), q in zip(fast.named_parameters(), ref.parameters()):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_decoder_bias_after_conv_matches_plain():
+    from vt_slac.latent_model import ConvTranspose2dBiasAfter
+
+    fast, plain = _pair({"decoder_bias_after_conv": True}, {"decoder_bias_after_conv": False}, bf16_autocast=False)
+    fast_decoder, plain_decoder = fast.latent.decoder, plain.latent.decoder
+    moved = [m for m in fast_decoder.modules() if isinstance(m, ConvTranspose2dBiasAfter)]
+    assert len(moved) == len(fast.config.decoder_channels) - 1  # all but the RGB layer
+    assert not any(isinstance(m, ConvTranspose2dBiasAfter) for m in plain_decoder.modules())
+    with torch.no_grad():  # biases far from their near-zero init, so that a misplaced one shows
+        for m in moved:
+            m.bias.normal_()
+    plain_decoder.load_state_dict(fast_decoder.state_dict())
+    z = torch.randn(2, 3, fast.config.z1_dim + fast.config.z2_dim)
+    cotangent = torch.randn(2, 3, 3, fast.config.image_size, fast.config.image_size)
+    outputs = []
+    for decoder in (fast_decoder, plain_decoder):
+        out = decoder(z)
+        out.backward(cotangent)
+        outputs.append(out.detach())
+    torch.testing.assert_close(outputs[0], outputs[1], rtol=1e-5, atol=1e-6)
+    for (name, p), q in zip(fast_decoder.named_parameters(), plain_decoder.parameters()):
+        torch.testing.assert_close(p.grad, q.grad, rtol=1e-5, atol=1e-5, msg=name)
 
 
 def test_fused_adam_matches_per_tensor_adam():
@@ -233,7 +259,7 @@ def test_plain_config_turns_every_switch_off():
     plain = tiny_config().plain()
     assert not plain.bf16_autocast and not plain.bf16_decoder and not plain.channels_last and not plain.compile
     assert not plain.fused_adam and not plain.vtt_explicit_attention_on_cpu and not plain.reuse_freed_memory
-    assert not plain.vtt_matmul_rewrites
+    assert not plain.vtt_matmul_rewrites and not plain.decoder_bias_after_conv
     assert plain.ac_windows_per_sequence == 1 and not plain.shares_model_frames
 
 

@@ -72,6 +72,9 @@ class SlacConfig:
     bf16_autocast: bool = True  # encoder matmuls/convs in bfloat16 (AVX-512 BF16, AMX where the CPU has it)
     bf16_decoder: bool = False  # the decoder too: slower on CPU for narrow transposed convs, faster on GPUs
     channels_last: bool = True  # NHWC memory format for the conv stacks
+    # the decoder's transposed convs (but the RGB one) add their bias after the conv: the same sum, and on CPU
+    # oneDNN handles a transposed conv's bias slowly (latent_model.py, ConvTranspose2dBiasAfter)
+    decoder_bias_after_conv: bool = True
     # the actor-critic batch is ac_batch_size // ac_windows_per_sequence sampled sequences of
     # S + ac_windows_per_sequence frames, each cut into ac_windows_per_sequence overlapping windows of S + 1
     # frames; every distinct frame is encoded once. 1 = ac_batch_size independent windows (the original).
@@ -161,8 +164,8 @@ class SlacConfig:
     def plain(self) -> "SlacConfig":
         """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
         return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
-                             "compile": False, "fused_adam": False, "vtt_explicit_attention_on_cpu": False,
-                             "vtt_matmul_rewrites": False,
+                             "decoder_bias_after_conv": False, "compile": False, "fused_adam": False,
+                             "vtt_explicit_attention_on_cpu": False, "vtt_matmul_rewrites": False,
                              "reuse_freed_memory": False,
                              "ac_windows_per_sequence": 1, "share_model_frames": False})
 

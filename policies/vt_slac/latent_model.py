@@ -73,11 +73,26 @@ def decoder_sizes(image_size: int, upsamplings: int) -> list[int]:
     return sizes[::-1]
 
 
+class ConvTranspose2dBiasAfter(nn.ConvTranspose2d):
+    """``nn.ConvTranspose2d`` (same parameters and state_dict keys) whose bias is added after the convolution.
+
+    The same sum, faster on CPU: oneDNN's transposed convolution handles a bias slowly, so the default decoder's
+    forward + backward took 58.5 ms this way against 67.0 ms with the bias inside the conv (fp32; in bf16 65.2
+    against 103.3 ms; ``decoder_fwd_bwd_ms`` of ``benchmarks/slac_kernels.py``, 2026-12-13 23:57 UTC).
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = F.conv_transpose2d(x, self.weight, None, self.stride, self.padding, self.output_padding, self.groups,
+                                 self.dilation)
+        return out.add_(self.bias.view(-1, 1, 1))
+
+
 class ImageDecoder(nn.Module):
     """z (..., z1 + z2) -> image mean (..., 3, H, W): a linear layer to a small map, then 3x3 stride-2
     transposed convolutions with LeakyReLU(0.2) doubling the size up to the image."""
 
-    def __init__(self, latent_dim: int, image_size: int, channels: tuple[int, ...], channels_last: bool = False):
+    def __init__(self, latent_dim: int, image_size: int, channels: tuple[int, ...], channels_last: bool = False,
+                 bias_after_conv: bool = False):
         super().__init__()
         sizes = decoder_sizes(image_size, len(channels))
         self.first_shape = (channels[0], sizes[0], sizes[0])
@@ -86,7 +101,10 @@ class ImageDecoder(nn.Module):
         outs = list(channels[1:]) + [3]
         for i, (c_in, c_out) in enumerate(zip(channels, outs)):
             output_padding = sizes[i + 1] - (2 * sizes[i] - 1)  # 0 or 1: hit the exact size (84 <- 42 <- 21 <- 11)
-            layers.append(nn.ConvTranspose2d(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
+            # not for the RGB layer: an add over 3 channels innermost (channels-last) is slower than oneDNN's bias
+            bias_after = bias_after_conv and c_out != 3
+            conv = ConvTranspose2dBiasAfter if bias_after else nn.ConvTranspose2d
+            layers.append(conv(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
             if c_out != 3:
                 layers.append(nn.LeakyReLU(LEAKY_SLOPE))
         self.net = nn.Sequential(*layers)
@@ -113,7 +131,8 @@ class LatentModel(nn.Module):
         self.z2_prior = GaussianMLP(z1 + z2 + action_dim, z2, hidden)
         self.z1_posterior_init = GaussianMLP(feat, z1, hidden)
         self.z1_posterior = GaussianMLP(feat + z2 + action_dim, z1, hidden)
-        self.decoder = ImageDecoder(z1 + z2, config.image_size, config.decoder_channels, config.channels_last)
+        self.decoder = ImageDecoder(z1 + z2, config.image_size, config.decoder_channels, config.channels_last,
+                                    config.decoder_bias_after_conv)
         self.reward = GaussianMLP(2 * (z1 + z2) + action_dim, 1, hidden)
         self.feature_dim = feat
 
