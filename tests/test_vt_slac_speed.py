@@ -322,3 +322,64 @@ def test_allocator_ab_benchmark_compares_both_settings():
     row = results["fusion"]
     assert row["reuse_s"] > 0 and row["glibc_default_s"] > 0
     assert row["ratio"] == pytest.approx(row["reuse_s"] / row["glibc_default_s"], rel=1e-2)
+
+
+# The reference's interface as benchmarks/reference_side_by_side.py drives it, each update a fixed sleep: a
+# stand-in for the VTT authors' code, which tests cannot fetch
+_STAND_IN_REFERENCE = '''
+import time
+import numpy as np
+import torch
+
+class _Buffer:
+    def __init__(self):
+        self.stored = 0
+    def _append(self, state_, tactile_, action_, reward_, done_):
+        assert state_.shape == (9, 3, 84, 84) and state_.dtype == np.uint8 and tactile_.shape == (9, 6)
+        self.stored += 1
+    def sample_sac(self, batch_size):
+        return torch.zeros(batch_size, 9, 3, 84, 84), torch.zeros(batch_size, 9, 6), None, None, None
+
+class _Latent:
+    def encoder(self, state_, tactile_):
+        time.sleep(0.01)
+
+class pushing_SlacAlgorithm:
+    def __init__(self, device, buffer_size, encoder):
+        assert device == "cpu" and encoder in ("Concatenation", "POE", "VTT")
+        self.buffer, self.latent, self.num_sequences, self.batch_size_sac = _Buffer(), _Latent(), 8, 256
+    def update_latent(self, writer):
+        writer.add_scalar("loss/kld", 0.0, 0)
+        time.sleep(0.03)
+    def update_sac(self, writer):
+        time.sleep(0.02)
+    def update_latent_align(self, writer):
+        time.sleep(0.01)
+'''
+
+
+def test_reference_side_by_side_benchmark_with_a_stand_in_reference(tmp_path):
+    (tmp_path / "slac").mkdir()
+    (tmp_path / "slac" / "__init__.py").write_text("")
+    (tmp_path / "slac" / "push_insert_algo.py").write_text(_STAND_IN_REFERENCE)
+    results = _run_benchmark("reference_side_by_side.py", "--reference", str(tmp_path), "--encoders", "concat,vtt",
+                             "--threads", "1", "--warmup", "1", "--repeats", "2", "--set", *TINY_BENCHMARK_SIZES)
+    for name in ("concat", "vtt"):
+        row = results[name]
+        assert 0.03 <= row["ref_model_s"] < 0.3 and 0.02 <= row["ref_sac_s"] < 0.3 and 0.01 <= row["ref_align_s"]
+        assert 0.01 <= row["ref_ac_encode_s"] < 0.3
+        assert 0.06 <= row["ref_step_s"] < row["ref_model_s"] + row["ref_sac_s"] + row["ref_align_s"] + 0.1
+        assert row["ours_s"] > 0 and row["ratio"] == pytest.approx(row["ref_step_s"] / row["ours_s"], rel=2e-2)
+
+
+def test_reference_side_by_side_benchmark_explains_a_missing_reference(tmp_path):
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "reference_side_by_side.py"
+    done = subprocess.run([sys.executable, str(script), "--reference", str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 2
+    assert "slac/push_insert_algo.py" in done.stderr and "git clone" in done.stderr
+    (tmp_path / "slac").mkdir()
+    (tmp_path / "slac" / "push_insert_algo.py").write_text(_STAND_IN_REFERENCE)
+    done = subprocess.run([sys.executable, str(script), "--reference", str(tmp_path), "--encoders", "fusion"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "the reference has only concat, poe, vtt" in done.stderr
