@@ -109,20 +109,19 @@ def main(argv: list[str] | None = None) -> int:
         cfg = SlacConfig(encoder=name, **overrides)
         ours = SLAC(cfg, action_dim, history_len)
         replay = random_replay(cfg, action_dim, history_len, episodes=4, steps=60)
-        parts = {"model": lambda: algo.update_latent(writer), "sac": lambda: algo.update_sac(writer),
-                 "align": lambda: algo.update_latent_align(writer)}
+        parts = {"model": algo.update_latent, "sac": algo.update_sac, "align": algo.update_latent_align}
         for _ in range(args.warmup):
-            for run in parts.values():
-                run()
+            for update in parts.values():
+                update(writer)
         warmups = warm_up(ours, replay, args.warmup, args.max_warmup)
         faults = 0  # minor page faults in our timed updates: new heap paged in
         ac_state, ac_tactile = algo.buffer.sample_sac(algo.batch_size_sac)[:2]
         times = {key: [] for key in (*parts, "ac_encode", "step", "ours")}
         for _ in range(args.repeats):
             step = 0.0
-            for key, run in parts.items():
+            for key, update in parts.items():
                 t0 = time.perf_counter()
-                run()
+                update(writer)
                 times[key].append(time.perf_counter() - t0)
                 step += times[key][-1]
             times["step"].append(step)
@@ -142,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:8} {row['ref_model_s']:>10.3f} {row['ref_ac_encode_s']:>10.3f} {row['ref_sac_s']:>8.3f} "
               f"{row['ref_align_s']:>10.3f} {row['ref_step_s']:>9.3f} {row['ours_s']:>8.3f} {row['ratio']:>7.2f}",
               flush=True)
-        del algo, ours
+        del algo, ours, parts  # the next encoder's pair starts from a freed heap
     print(json.dumps(results))
     return 0
 

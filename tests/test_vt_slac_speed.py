@@ -375,11 +375,11 @@ def test_reference_side_by_side_benchmark_with_a_stand_in_reference(tmp_path):
 def test_reference_side_by_side_benchmark_explains_a_missing_reference(tmp_path):
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "reference_side_by_side.py"
     done = subprocess.run([sys.executable, str(script), "--reference", str(tmp_path)], capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=120, check=False)
     assert done.returncode == 2
     assert "slac/push_insert_algo.py" in done.stderr and "git clone" in done.stderr
     (tmp_path / "slac").mkdir()
     (tmp_path / "slac" / "push_insert_algo.py").write_text(_STAND_IN_REFERENCE)
     done = subprocess.run([sys.executable, str(script), "--reference", str(tmp_path), "--encoders", "fusion"],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 2 and "the reference has only concat, poe, vtt" in done.stderr
