@@ -101,7 +101,8 @@ class ImageDecoder(nn.Module):
         outs = list(channels[1:]) + [3]
         for i, (c_in, c_out) in enumerate(zip(channels, outs)):
             output_padding = sizes[i + 1] - (2 * sizes[i] - 1)  # 0 or 1: hit the exact size (84 <- 42 <- 21 <- 11)
-            # not for the RGB layer: an add over 3 channels innermost (channels-last) is slower than oneDNN's bias
+            # not for the RGB layer: there the add runs over 3 channels innermost (channels-last), which was the
+            # slower way in a one-off test (not in the repo's benchmarks)
             bias_after = bias_after_conv and c_out != 3
             conv = ConvTranspose2dBiasAfter if bias_after else nn.ConvTranspose2d
             layers.append(conv(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
