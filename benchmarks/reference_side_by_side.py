@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import statistics
 import sys
 import time
@@ -36,7 +35,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slac_update import minor_faults, parse_overrides, warm_up  # noqa: E402
+from slac_update import faults_mib, minor_faults, parse_overrides, warm_up  # noqa: E402
 from vt_slac import SLAC, SlacConfig  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
@@ -136,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         row = {f"{'ours' if k == 'ours' else 'ref_' + k}_s": round(statistics.median(v), 4) for k, v in times.items()}
         row["ratio"] = round(row["ref_step_s"] / row["ours_s"], 2)
         row["ours_warmup_updates"] = warmups
-        row["ours_timed_fault_mib"] = round(faults * resource.getpagesize() / 2**20, 1)
+        row["ours_timed_fault_mib"] = faults_mib(faults)
         results[name] = row
         print(f"{name:8} {row['ref_model_s']:>10.3f} {row['ref_ac_encode_s']:>10.3f} {row['ref_sac_s']:>8.3f} "
               f"{row['ref_align_s']:>10.3f} {row['ref_step_s']:>9.3f} {row['ours_s']:>8.3f} {row['ratio']:>7.2f}",

@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # run
 from vt_slac import SLAC, SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.encoders.vtt import explicit_attention  # noqa: E402
-from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
+from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
 
 
 def alternate(fns: dict, repeats: int, setup: dict | None = None) -> dict[str, float]:
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
 
     z = torch.randn(b, t, config.z1_dim + config.z2_dim)
     decoders = {"bias_after": slac.latent.decoder,
-                "bias_in_conv": SLAC(replace(config, decoder_bias_after_conv=False), 3, 25).latent.decoder}
+                "bias_in_conv": LatentModel(replace(config, decoder_bias_after_conv=False), action_dim=3).decoder}
 
     def decode(bf16: bool, decoder: torch.nn.Module):
         def run():

@@ -97,6 +97,11 @@ def minor_faults() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 
 
+def faults_mib(faults: int) -> float:
+    """Minor page faults -> the MiB they paged in."""
+    return round(faults * resource.getpagesize() / 2**20, 1)
+
+
 def warm_up(slac: SLAC, replay: SequenceReplay, at_least: int, at_most: int, quiet_faults: int = 1024) -> int:
     """Untimed updates until the heap stops growing: ``at_least`` of them, then more while an update page-faults
     more than ``quiet_faults`` pages (4 MiB) in, up to ``at_most``. Returns how many ran."""
@@ -180,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
             "update_s": round(statistics.median(wall["fast"]), 4),
             "cpu_s": round(statistics.median(cpu["fast"]), 4),
             "warmup_updates": warmups,
-            "timed_fault_mib": {k: round(n * resource.getpagesize() / 2**20, 1) for k, n in faults.items()},
+            "timed_fault_mib": {k: faults_mib(n) for k, n in faults.items()},
             "params": sum(p.numel() for p in fast.parameters() if p.requires_grad),
             "encoder_params": sum(p.numel() for p in fast.encoder.parameters()),
             "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),

@@ -101,12 +101,12 @@ class ImageDecoder(nn.Module):
         outs = list(channels[1:]) + [3]
         for i, (c_in, c_out) in enumerate(zip(channels, outs)):
             output_padding = sizes[i + 1] - (2 * sizes[i] - 1)  # 0 or 1: hit the exact size (84 <- 42 <- 21 <- 11)
-            # not for the RGB layer: there the add runs over 3 channels innermost (channels-last), which was the
-            # slower way in a one-off test (not in the repo's benchmarks)
-            bias_after = bias_after_conv and c_out != 3
-            conv = ConvTranspose2dBiasAfter if bias_after else nn.ConvTranspose2d
+            rgb = i == len(channels) - 1  # the last layer: no activation, and its bias stays inside the conv
+            # (there the add would run over 3 channels innermost, channels-last: the slower way in a one-off test,
+            # not in the repo's benchmarks)
+            conv = ConvTranspose2dBiasAfter if bias_after_conv and not rgb else nn.ConvTranspose2d
             layers.append(conv(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
-            if c_out != 3:
+            if not rgb:
                 layers.append(nn.LeakyReLU(LEAKY_SLOPE))
         self.net = nn.Sequential(*layers)
         self.channels_last = channels_last
