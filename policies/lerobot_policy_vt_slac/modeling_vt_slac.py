@@ -193,12 +193,13 @@ class VTSlacPolicy(PreTrainedPolicy):
             raise ValueError(f"vt_slac computes batch-mean losses only, got reduction={reduction!r}")
         core, n_windows = self.core_batch(batch)
         slac = self.slac
+        core = slac.prepare_batch(core)  # validated once for both losses
         with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
-            model, metrics, features = slac.model_losses(core)
+            model, metrics, features = slac.model_losses(core, prepared=True)
             # the actor-critic step reads the model pass's features (no second encoding); they carry the critic's
             # gradient to the encoder only with critic_grad_to_encoder, as in the core
             features = features if slac.config.critic_grad_to_encoder else features.detach()
-            actor_critic = slac.actor_critic_losses(core, features)
+            actor_critic = slac.actor_critic_losses(core, features, prepared=True)
         losses = {**{f"model/{k}": v for k, v in model.items()}, **{f"ac/{k}": v for k, v in actor_critic.items()}}
         check_finite(losses, int(slac.num_updates))
         loss = losses["model/model_loss"] + sum(actor_critic.values())
@@ -222,8 +223,7 @@ class VTSlacPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def update(self) -> None:
         """After each optimizer step (lerobot-train calls it): Polyak-average the target critics, count the update."""
-        target, online = list(self.slac.critic_target.parameters()), list(self.slac.critic.parameters())
-        torch._foreach_lerp_(target, online, self.config.tau)
+        self.slac.soft_update_targets()
         self.slac.num_updates += 1
 
 

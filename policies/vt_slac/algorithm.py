@@ -195,7 +195,9 @@ class SLAC(nn.Module):
         enabled = self.config.bf16_autocast if enabled is None else enabled
         return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=enabled)
 
-    def _prepare(self, batch: dict) -> dict:
+    def prepare_batch(self, batch: dict) -> dict:
+        """Validate a batch (``validate_batch``) and move it to this module's device, dones as float. The loss and
+        update methods take ``prepared=True`` for a batch that has been through this already."""
         validate_batch(batch, self.config.image_size, self.action_dim, self.wrench_history_len,
                        self.config.seq_len + 1)
         out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
@@ -211,7 +213,7 @@ class SLAC(nn.Module):
     # --- 1. model step ----------------------------------------------------------------------------------------
     def update_model(self, batch: dict) -> dict[str, float]:
         """One step of encoder + latent model on windows of S+1 frames (extra frames are ignored)."""
-        return self._update_model(self._prepare(batch), extra_features=False)[0]
+        return self._update_model(self.prepare_batch(batch), extra_features=False)[0]
 
     def _update_model(self, batch: dict, extra_features: bool):
         losses, metrics, features = self.model_losses(batch, extra_features, prepared=True)
@@ -228,7 +230,7 @@ class SLAC(nn.Module):
         those frames, with gradient, and with ``extra_features`` the features (no gradient) of the sequence's
         further frames are appended: (B, T, D), for the actor-critic step.
         """
-        batch = batch if prepared else self._prepare(batch)
+        batch = batch if prepared else self.prepare_batch(batch)
         cfg, s = self.config, self.config.seq_len
         images_u8 = batch[C.IMAGES]
         images = torch.div(images_u8[:, : s + 1], 255.0)  # uint8 -> float32 in [0, 1], one pass
@@ -279,11 +281,12 @@ class SLAC(nn.Module):
         return losses, metrics, features
 
     # --- 2. actor-critic step ------------------------------------------------------------------------------
-    def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, float]:
+    def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None,
+                            prepared: bool = False) -> dict[str, float]:
         """SAC on the latent. ``batch`` holds sequences of T >= S+1 frames; each is cut into its T-S windows of
         S+1 frames (T = S+1: one window per sequence). ``features`` (B, T, D): precomputed encoder features of
         the batch's frames (then the encoder is not run)."""
-        x = self._actor_critic_inputs(self._prepare(batch), features)
+        x = self._actor_critic_inputs(batch if prepared else self.prepare_batch(batch), features)
         step = int(self.num_updates)
         critic_loss, q1 = self._critic_loss(x)
         check_finite({"critic_loss": critic_loss}, step)
@@ -299,11 +302,12 @@ class SLAC(nn.Module):
                   "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean()}
         return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
 
-    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None,
+                            prepared: bool = False) -> dict[str, torch.Tensor]:
         """Critic, actor and temperature losses of one actor-critic step, all against the current critics, with
         no optimizer step. Each loss has gradient only on the parameters its own optimizer steps (the actor loss
         reaches the actor, not the critics it is scored by), so their sum trains all three groups at once."""
-        x = self._actor_critic_inputs(self._prepare(batch), features)
+        x = self._actor_critic_inputs(batch if prepared else self.prepare_batch(batch), features)
         critic_loss, _ = self._critic_loss(x)
         actor_loss, alpha_loss, _ = self._actor_and_alpha_losses(x)
         return {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
@@ -369,9 +373,10 @@ class SLAC(nn.Module):
         """One model step and one actor-critic step on batches sampled from ``replay`` per the config."""
         cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
         if cfg.shares_model_frames:
-            batch = self._prepare(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
+            batch = self.prepare_batch(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
             metrics, features = self._update_model(batch, extra_features=True)
-            metrics.update(self.update_actor_critic(batch, None if cfg.critic_grad_to_encoder else features))
+            metrics.update(self.update_actor_critic(batch, None if cfg.critic_grad_to_encoder else features,
+                                                    prepared=True))
             return metrics
         metrics = self.update_model(replay.sample(cfg.model_batch_size, generator))
         ac_batch = replay.sample(cfg.ac_batch_size // w, generator, seq_len=s + w - 1)
