@@ -264,7 +264,8 @@ def _state(task):
 
 @pytest.mark.parametrize(
     "bad",
-    [np.zeros(2), np.zeros(5), np.zeros((1, 3)), np.array([0.0, np.nan, 0.0]), np.array([np.inf, 0.0, 0.0]), "abc"],
+    [np.zeros(2), np.zeros(5), np.zeros((1, 3)), np.array([0.0, np.nan, 0.0]), np.array([np.inf, 0.0, 0.0]), "abc",
+     np.array([0.5 + 1j, 0.0, 0.0])],
 )
 def test_bad_actions_raise_and_leave_state(bad):
     e = vt_robosuite.make("Push-v0", occlusion="none")
@@ -280,6 +281,16 @@ def test_bad_actions_raise_and_leave_state(bad):
             assert np.array_equal(x, y)
     finally:
         e.close()
+
+
+def test_closed_env_says_so():
+    e = vt_robosuite.make("Push-v0", occlusion="none")
+    e.reset(seed=0)
+    e.close()
+    for call in (lambda: e.step(np.zeros(3, dtype=np.float32)), lambda: e.reset(seed=0), e.render):
+        with pytest.raises(RuntimeError, match="closed Push env"):
+            call()
+    e.close()  # closing twice is harmless
 
 
 def test_out_of_range_actions_are_clipped():

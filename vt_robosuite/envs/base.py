@@ -447,6 +447,8 @@ class VTManipulationEnv(ManipulationEnv):
 
     def check_action(self, action) -> np.ndarray:
         """Validate and clip an action; raises ``ValueError`` (nothing touched) when it is malformed."""
+        if np.iscomplexobj(action):  # float64 conversion would drop the imaginary part with only a warning
+            raise ValueError(f"action of shape ({self.task_action_dim},) must be real, got complex {np.asarray(action).tolist()}")
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as e:

@@ -77,18 +77,27 @@ class VTRobosuiteEnv(gym.Env):
     def sim_env(self):
         return self.task
 
+    def _open_task(self, call: str):
+        if self.task is None:
+            raise RuntimeError(f"{call}() on a closed {self.task_name} env: make a new one with vt_robosuite.make")
+        return self.task
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        task = self._open_task("reset")
         super().reset(seed=seed)
-        obs = self.task.reset(seed=seed)
-        return dict(obs), self.task._info()
+        # The task draws the episode (placement, occluders, curriculum, F/T noise) from its own generator. Seeding
+        # it from np_random at every reset makes np_random the env's whole random state: a trainer that saves and
+        # restores np_random resumes the very same episodes.
+        obs = task.reset(seed=int(self.np_random.integers(2**63)))
+        return dict(obs), task._info()
 
     def step(self, action):
-        obs, reward, done, info = self.task.step(action)
+        obs, reward, done, info = self._open_task("step").step(action)
         return dict(obs), float(reward), bool(done), False, info
 
     def render(self):
         if self.render_mode == "rgb_array":
-            return self.task.render_frame()
+            return self._open_task("render").render_frame()
         return None
 
     def close(self):

@@ -1,0 +1,79 @@
+"""Bit-exact resume on a robosuite task: the episodes after a resume are the ones an uninterrupted run has.
+
+The robosuite task draws its episode (placement, occluders, curriculum angle, F/T noise) from its own generator;
+the gym env seeds it from ``np_random`` at every reset, so ``np_random`` (which the trainer saves) is the env's
+whole random state. ToyReach draws straight from ``np_random``, so the resume test on it could not see this.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+import vt_robosuite
+from vt_robosuite.app.cli import main
+from vt_robosuite.app.metrics import read_csv
+
+
+def test_np_random_state_fixes_the_next_robosuite_episode():
+    """Two envs built apart (their robosuite generators seeded from OS entropy) given the same np_random state
+    start the same episode: curriculum angle, placement, occluders and noisy wrench alike."""
+    first = vt_robosuite.make("DoorOpen-v0", curriculum=True, occlusion="high", camera_size=32)
+    second = vt_robosuite.make("DoorOpen-v0", curriculum=True, occlusion="high", camera_size=32)
+    try:
+        first.reset(seed=3)
+        state = first.unwrapped.np_random.bit_generator.state
+        obs_a, info_a = first.reset()
+        second.reset(seed=99)  # a different history before the state is restored
+        second.unwrapped.np_random.bit_generator.state = state
+        obs_b, info_b = second.reset()
+        for key in obs_a:
+            np.testing.assert_array_equal(obs_a[key], obs_b[key], err_msg=key)
+        assert info_a["door_angle"] == info_b["door_angle"]
+        action = np.array([0.3, -0.5, 0.2], dtype=np.float32)
+        for _ in range(3):
+            step_a, step_b = first.step(action), second.step(action)
+            for key in step_a[0]:
+                np.testing.assert_array_equal(step_a[0][key], step_b[0][key], err_msg=key)
+    finally:
+        first.close()
+        second.close()
+
+
+# DoorOpen episodes are 200 steps: a checkpoint at 200 falls between episodes (a resume there replays the run).
+TINY_DOOR = [
+    "camera_size=32", "model_batch_size=4", "ac_batch_size=16", "ac_windows_per_sequence=4", "seq_len=4",
+    "feature_dim=16", "z1_dim=8", "z2_dim=16", "latent_hidden_dim=32", "image_feature_dim=32", "ac_hidden_dim=32",
+    "conv_channels=4,8,8,8", "decoder_channels=16,8,8,4", "lstm_hidden_dim=8", "tactile_feature_dim=8",
+    "initial_random_steps=100", "pretrain_model_updates=5", "update_every=4", "eval_every_episodes=100",
+    "eval_episodes=1", "baseline_episodes=1", "checkpoint_every_steps=200", "replay_capacity=1000", "video=false",
+]
+
+
+def _train(*args: str) -> int:
+    sets = [arg for item in TINY_DOOR for arg in ("--set", item)]
+    return main(["train", "--task", "DoorOpen-v0", "--no-progress", "--threads", "1", *sets, *args])
+
+
+def _episodes(run_dir) -> list[dict]:
+    """Training episode rows (returns, losses) without what depends on the clock or the number of sessions."""
+    rows = read_csv(run_dir / "train_episodes.csv")
+    return [{k: v for k, v in row.items() if "wall" not in k and k != "sessions"} for row in rows]
+
+
+@pytest.mark.slow
+def test_door_open_resume_is_bit_exact(tmp_path):
+    """Resuming a DoorOpen run at step 200 twice gives the training episodes of the uninterrupted 400-step run."""
+    first_half = tmp_path / "half"
+    assert _train("--out", str(first_half), "--steps", "200") == 0
+    straight = tmp_path / "straight"
+    assert _train("--out", str(straight), "--steps", "400") == 0
+    expected = _episodes(straight)
+    assert len(expected) == 2
+    for attempt in ("a", "b"):
+        resumed = tmp_path / f"resumed_{attempt}"
+        shutil.copytree(first_half, resumed)
+        assert main(["train", "--resume", str(resumed), "--steps", "400", "--no-progress", "--threads", "1"]) == 0
+        assert _episodes(resumed) == expected, attempt
