@@ -140,14 +140,15 @@ def test_alignment_and_contact_heads_learn_a_separable_signal(name):
     """Images whose brightness encodes the force; contact when the force is large. A few hundred Adam steps
     must separate matched from shuffled pairs and contact from free motion."""
     torch.manual_seed(0)
-    config = tiny_config(encoder=name, image_size=16, conv_channels=(8, 8, 8), vtt_patch_size=8)
+    size = 32 if name == "fusion_seed" else 16  # the published trunk's padding-1 convs leave no map of 16 px
+    config = tiny_config(encoder=name, image_size=size, conv_channels=(8, 8, 8), vtt_patch_size=8)
     encoder = make_encoder(name, config, K)
     optimizer = torch.optim.Adam(encoder.parameters(), lr=3e-3)
     g = torch.Generator().manual_seed(1)
 
     def batch(n=32):
         level = torch.rand(n, 1, generator=g)  # the hidden state: 0 = free, 1 = pressing hard
-        images = level.view(n, 1, 1, 1, 1).expand(n, 1, 3, 16, 16).clone()
+        images = level.view(n, 1, 1, 1, 1).expand(n, 1, 3, size, size).clone()
         force = 40.0 * level + torch.randn(n, 1, generator=g)
         wrench = torch.zeros(n, 1, 6)
         wrench[..., 2] = force
@@ -175,5 +176,32 @@ def test_alignment_and_contact_heads_learn_a_separable_signal(name):
     contact_acc = ((contact > 0).float() == labels).float().mean().item()
     align_acc = 0.5 * ((align > 0).float().mean() + (align_neg[far] < 0).float().mean()).item()
     assert contact_acc > 0.9, f"{name}: contact accuracy {contact_acc:.2f}"
-    assert align_acc > 0.8, f"{name}: alignment accuracy {align_acc:.2f}"
+    if name != "fusion_seed":  # as published, its alignment head is linear: it cannot compare the two streams
+        assert align_acc > 0.8, f"{name}: alignment accuracy {align_acc:.2f}"
     assert math.isfinite(loss.item())
+
+
+def test_fusion_seed_is_the_published_model():
+    """At 84x84 the published trunk ends in a 1x1 map (256 image values); the tactile path reads only the
+    end-of-step wrench; the fusion is one scalar gate per frame; every parameter gets a gradient."""
+    config = SlacConfig(encoder="fusion_seed")
+    encoder = make_encoder("fusion_seed", config, K)
+    assert encoder.conv.out_dim == 256 and encoder.image_norm.normalized_shape == (256,)
+    assert (encoder.lstm.num_layers, encoder.lstm.hidden_size) == (2, 64)
+    assert encoder.gate.weight[-2].out_features == 1
+    images, wrench, history = _inputs(2, 3, 84, torch.Generator().manual_seed(0))
+    feature, align, contact = encoder(images, wrench, history)
+    with torch.no_grad():
+        other_history = encoder(images, wrench, torch.randn_like(history) * 20)
+    for ours, theirs in zip((feature, align, contact), other_history):
+        torch.testing.assert_close(ours.detach(), theirs)  # wrench_history is not an input of the published model
+    (feature.square().mean() + align.mean() + contact.mean()).backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in encoder.parameters())
+    # LayerNorm is blind to a positive scale, so the published gate changes the fused vector only through
+    # LayerNorm's epsilon: the "attention" is nearly the identity
+    gated = encoder.norm(encoder.gate(torch.cat([encoder.encode_image(images[0]),
+                                                 encoder.encode_tactile(wrench[0], history[0])], dim=-1)))
+    ungated = encoder.norm(torch.cat([encoder.encode_image(images[0]), encoder.encode_tactile(wrench[0], history[0])],
+                                     dim=-1))
+    torch.testing.assert_close(gated, ungated, rtol=1e-3, atol=1e-3)
+    assert make_encoder("fusion_seed", SlacConfig(encoder="fusion_seed", image_size=64), K).conv.out_dim == 256

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-ENCODER_NAMES = ("fusion", "vtt", "poe", "concat")
+ENCODER_NAMES = ("fusion", "vtt", "poe", "concat", "fusion_seed")
 
 
 @dataclass

@@ -6,10 +6,12 @@ from vt_slac.config import ENCODER_NAMES, SlacConfig
 from vt_slac.encoders.base import VisuoTactileEncoder, contact_labels
 from vt_slac.encoders.concat import ConcatEncoder
 from vt_slac.encoders.fusion import FusionEncoder
+from vt_slac.encoders.fusion_seed import FusionSeedEncoder
 from vt_slac.encoders.poe import PoEEncoder, product_of_experts
 from vt_slac.encoders.vtt import VTTEncoder
 
-_CLASSES = {"fusion": FusionEncoder, "vtt": VTTEncoder, "poe": PoEEncoder, "concat": ConcatEncoder}
+_CLASSES = {"fusion": FusionEncoder, "vtt": VTTEncoder, "poe": PoEEncoder, "concat": ConcatEncoder,
+            "fusion_seed": FusionSeedEncoder}
 ENCODERS: tuple[str, ...] = ENCODER_NAMES
 assert set(_CLASSES) == set(ENCODERS)
 

@@ -15,19 +15,24 @@ def conv_output_size(size: int, kernel: int, stride: int, padding: int) -> int:
 
 
 class ConvTrunk(nn.Module):
-    """6x6 stride-2 convolutions (padding 2) with LeakyReLU(0.2), optionally a last 3x3 stride-2 one; flattened."""
+    """6x6 stride-2 convolutions with LeakyReLU(0.2), optionally a last 3x3 stride-2 one; flattened.
+
+    ``padding`` (of the 6x6 convs) and ``last_padding`` (of the 3x3) default to ours, 2 and 1; the seed authors'
+    published trunk uses 1 and 0.
+    """
 
     def __init__(self, image_size: int, channels: tuple[int, ...], last_3x3_channels: int | None = None,
-                 channels_last: bool = False):
+                 channels_last: bool = False, padding: int = 2, last_padding: int = 1):
         super().__init__()
         layers: list[nn.Module] = []
         in_channels, size = 3, image_size
         for out_channels in channels:
-            layers += [nn.Conv2d(in_channels, out_channels, 6, stride=2, padding=2), nn.LeakyReLU(LEAKY_SLOPE)]
-            in_channels, size = out_channels, conv_output_size(size, 6, 2, 2)
+            layers += [nn.Conv2d(in_channels, out_channels, 6, stride=2, padding=padding), nn.LeakyReLU(LEAKY_SLOPE)]
+            in_channels, size = out_channels, conv_output_size(size, 6, 2, padding)
         if last_3x3_channels is not None:
-            layers += [nn.Conv2d(in_channels, last_3x3_channels, 3, stride=2, padding=1), nn.LeakyReLU(LEAKY_SLOPE)]
-            in_channels, size = last_3x3_channels, conv_output_size(size, 3, 2, 1)
+            layers += [nn.Conv2d(in_channels, last_3x3_channels, 3, stride=2, padding=last_padding),
+                       nn.LeakyReLU(LEAKY_SLOPE)]
+            in_channels, size = last_3x3_channels, conv_output_size(size, 3, 2, last_padding)
         if size < 1:
             raise ValueError(f"image_size={image_size} is too small for {len(layers) // 2} stride-2 convolutions")
         self.net = nn.Sequential(*layers)
