@@ -13,14 +13,21 @@ Layout of `<run>/checkpoints/`:
 A checkpoint is first written into a hidden temp folder, every file is fsync'ed, the manifest is added, then the
 folder is renamed into place and `latest` is atomically replaced. A crash (or a full disk) at any point leaves the
 previous checkpoint and `latest` as they were; a file truncated afterwards is caught by the manifest check.
+
+`find_checkpoint` is the one place that picks the checkpoint of a run: the one `latest` names, which must be a
+folder inside `checkpoints/`; when `latest` is missing, or names a folder without a readable manifest, the newest
+complete checkpoint instead, with a warning.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import re
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -32,6 +39,7 @@ POLICY_DIR = "pretrained_model"
 TRAINER_STATE = "trainer_state.pt"
 REPLAY = "replay.pt"
 TMP_PREFIX = ".tmp-"
+_NAME = re.compile(r"step_(\d{9})(?:_pre(\d{7}))?")
 
 
 class CheckpointError(RuntimeError):
@@ -40,6 +48,21 @@ class CheckpointError(RuntimeError):
 
 def checkpoint_name(env_steps: int, pretrain_updates: int = 0) -> str:
     return f"step_{env_steps:09d}" if not pretrain_updates else f"step_{env_steps:09d}_pre{pretrain_updates:07d}"
+
+
+def describe_os_error(error: BaseException) -> str:
+    """The OS's own words for the OSError behind `error` ("No space left on device (ENOSPC)"), else `str(error)`.
+
+    torch and other writers wrap a failed write in their own internal text; the user needs the strerror."""
+    seen = set()
+    cause: BaseException | None = error
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if isinstance(cause, OSError) and cause.errno:
+            where = f": {cause.filename}" if cause.filename else ""
+            return f"{os.strerror(cause.errno)} ({errno.errorcode.get(cause.errno, cause.errno)}){where}"
+        cause = cause.__cause__ or cause.__context__
+    return str(error)
 
 
 # --- the policy files ----------------------------------------------------------------------------------------------
@@ -117,9 +140,9 @@ def save_checkpoint(
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
         save_policy(slac, tmp / POLICY_DIR)
-        torch.save(trainer_state, tmp / TRAINER_STATE)
+        _torch_save(trainer_state, tmp / TRAINER_STATE)
         if replay_state is not None:
-            torch.save(replay_state, tmp / REPLAY)
+            _torch_save(replay_state, tmp / REPLAY)
         if write_hook is not None:
             write_hook(tmp)
         write_manifest(tmp, meta or {})
@@ -134,9 +157,19 @@ def save_checkpoint(
         _write_latest(root, name)
     except Exception as error:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise CheckpointError(f"could not write checkpoint {final}: {error}; the previous checkpoint is kept") from error
+        raise CheckpointError(f"could not write checkpoint {final}: {describe_os_error(error)}; the previous "
+                              "checkpoint is kept") from error
     _prune(root, keep, protect=name)
     return final
+
+
+def _torch_save(value: Any, path: Path) -> None:
+    """torch.save through a Python file: a failed write then raises the OSError itself (ENOSPC, EIO, ...), where
+    torch's own file writer reports only an internal assertion."""
+    import torch
+
+    with open(path, "wb") as handle:
+        torch.save(value, handle)
 
 
 def _write_latest(root: Path, name: str) -> None:
@@ -151,8 +184,8 @@ def _write_latest(root: Path, name: str) -> None:
 
 def _prune(root: Path, keep: int, protect: str) -> None:
     """Keep the newest `keep` complete checkpoints and drop abandoned temp folders of dead writers."""
-    complete = sorted(p for p in root.iterdir() if p.is_dir() and (p / MANIFEST).is_file() and not p.name.startswith("."))
-    for old in complete[:-keep] if keep > 0 else []:
+    complete = [path for path, meta in _checkpoints_newest_first(root) if meta is not None]
+    for old in complete[keep:] if keep > 0 else []:
         if old.name != protect:
             shutil.rmtree(old, ignore_errors=True)
     for stale in root.glob(f"{TMP_PREFIX}*"):
@@ -163,22 +196,84 @@ def _prune(root: Path, keep: int, protect: str) -> None:
 # --- reading --------------------------------------------------------------------------------------------------------
 
 
-def find_checkpoint(path: Path) -> Path:
-    """The checkpoint folder for `path`: a checkpoint itself, or a run folder (its `latest`)."""
+def _warn(message: str) -> None:
+    print(f"vt-slac: warning: {message}", file=sys.stderr, flush=True)
+
+
+def manifest_meta(checkpoint: Path) -> dict | None:
+    """The `meta` of a checkpoint's manifest (env_steps, reason, ...), or None when the manifest is missing or not
+    readable, i.e. when the folder is not a complete checkpoint. Files are not verified here."""
+    try:
+        manifest = json.loads((Path(checkpoint) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
+        return None
+    meta = manifest.get("meta")
+    return meta if isinstance(meta, dict) else {}
+
+
+def _checkpoints_newest_first(root: Path) -> list[tuple[Path, dict | None]]:
+    """The checkpoint folders in `root` (`step_*` inside it, symlinks out of it ignored) with their manifest meta
+    (None: incomplete), newest first: by env steps, then model pre-training updates. The meta's count wins over the
+    name's, since the end of pre-training is saved under the plain name of the step where pre-training began."""
+    found = []
+    for path in root.iterdir() if root.is_dir() else ():
+        match = _NAME.fullmatch(path.name)
+        if match is None or not path.is_dir() or not _inside(root, path):
+            continue
+        meta = manifest_meta(path)
+        pretrain = (meta or {}).get("pretrain_updates", int(match[2] or 0))
+        found.append(((int(match[1]), int(pretrain), path.name), path, meta))
+    return [(path, meta) for _, path, meta in sorted(found, key=lambda item: item[0], reverse=True)]
+
+
+def _inside(root: Path, path: Path) -> bool:
+    return path.resolve().parent == root.resolve()
+
+
+def _named_by_latest(root: Path) -> Path | None:
+    """The folder `latest` names; None when there is no `latest`. A name that leads out of `root` is refused."""
+    latest = root / LATEST
+    if not latest.exists():
+        return None
+    try:
+        name = latest.read_text().strip()
+    except (OSError, UnicodeDecodeError) as error:
+        raise CheckpointError(f"{latest} is not readable ({describe_os_error(error)}); delete it to use the newest "
+                              "complete checkpoint") from None
+    if not name or name in (".", "..") or "/" in name or os.sep in name or not _inside(root, root / name):
+        raise CheckpointError(f"{latest} names {name!r}, which is not a folder inside {root}; refusing to follow "
+                              f"it (delete {latest} to use the newest complete checkpoint)")
+    return root / name
+
+
+def find_checkpoint(path: Path, quiet: bool = False) -> Path:
+    """The checkpoint folder for `path`: a checkpoint itself, or a run folder's (see the module docstring).
+
+    A `latest` that is missing or names an incomplete checkpoint is reported on stderr unless `quiet`."""
     path = Path(path)
+    warn = (lambda message: None) if quiet else _warn
     if (path / MANIFEST).is_file():
         return path
     root = path / CHECKPOINTS
-    latest = root / LATEST
-    if not latest.is_file():
-        if (path / "run.json").is_file():
-            raise CheckpointError(f"run folder {path} has no checkpoint yet ({latest} is missing)")
+    if not root.is_dir() and not (path / "run.json").is_file():
         raise CheckpointError(f"{path} is neither a run folder nor a checkpoint (no run.json, no {MANIFEST})")
-    name = latest.read_text().strip()
-    checkpoint = root / name
-    if not (checkpoint / MANIFEST).is_file():
-        raise CheckpointError(f"{latest} points at {checkpoint}, which has no {MANIFEST}")
-    return checkpoint
+    named = _named_by_latest(root)
+    if named is not None and manifest_meta(named) is not None:
+        return named
+    for candidate, meta in _checkpoints_newest_first(root):
+        if meta is None:
+            warn(f"skipping {candidate}: its {MANIFEST} is missing or unreadable (an incomplete checkpoint)")
+            continue
+        if named is None:
+            warn(f"{root / LATEST} is missing; using the newest complete checkpoint, {candidate.name}")
+        else:
+            warn(f"{root / LATEST} names {named.name}, which is not a complete checkpoint (no readable "
+                 f"{MANIFEST}); using the newest complete one, {candidate.name}")
+        return candidate
+    raise CheckpointError(f"run folder {path} has no complete checkpoint yet (none in {root} has a readable "
+                          f"{MANIFEST})")
 
 
 def verify_checkpoint(checkpoint: Path) -> dict:
@@ -215,15 +310,32 @@ class LoadedCheckpoint:
     manifest: dict
 
 
-def load_checkpoint(path: Path, device: str = "cpu", with_replay: bool = True) -> LoadedCheckpoint:
-    import torch
+TRAINER_STATE_KEYS = ("task", "encoder", "counters", "baseline", "last_eval", "optimizers", "rng")
 
+
+def load_checkpoint(path: Path, device: str = "cpu", with_replay: bool = True) -> LoadedCheckpoint:
     checkpoint = find_checkpoint(path)
     manifest = verify_checkpoint(checkpoint)
     slac = load_policy(checkpoint / POLICY_DIR, device)
-    # Our own files: they hold numpy RNG states and plain dicts, which the weights_only loader refuses.
-    trainer_state = torch.load(checkpoint / TRAINER_STATE, map_location="cpu", weights_only=False)
+    trainer_state = _torch_load(checkpoint / TRAINER_STATE)
+    missing = ([key for key in TRAINER_STATE_KEYS if key not in trainer_state] if isinstance(trainer_state, dict)
+               else list(TRAINER_STATE_KEYS))
+    if missing or not isinstance(trainer_state.get("counters"), dict):
+        raise CheckpointError(f"checkpoint file {checkpoint / TRAINER_STATE} is not a vt-slac trainer state "
+                              f"(missing {', '.join(missing) or 'counters'})")
     replay_state = None
     if with_replay and (checkpoint / REPLAY).is_file():
-        replay_state = torch.load(checkpoint / REPLAY, map_location="cpu", weights_only=False)
+        replay_state = _torch_load(checkpoint / REPLAY)
     return LoadedCheckpoint(checkpoint, slac, trainer_state, replay_state, manifest)
+
+
+def _torch_load(path: Path) -> Any:
+    """One of our own torch files. They hold numpy RNG states and plain dicts, which the weights_only loader
+    refuses. A file that matches its manifest but does not unpickle (written by something else) names itself."""
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as error:  # UnpicklingError, RuntimeError (not a zip), EOFError, ... depending on the bytes
+        first = (str(error).splitlines() or [""])[0][:300]
+        raise CheckpointError(f"checkpoint file {path} cannot be read: {type(error).__name__}: {first}") from None

@@ -57,9 +57,9 @@ def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Pa
             path, run_dir = checkpoint / ckpt.POLICY_DIR, checkpoint.parent.parent
         task = read_run_config(run_dir).task if run_dir is not None and (run_dir / RUN_FILE).is_file() else None
         return path, task
-    if path_or_id.count("/") != 1 or path_or_id.startswith((".", "/")):
-        raise UsageError(f"--policy.path {path_or_id}: no such folder, and not a Hub id of the form owner/name")
-    from vt_robosuite.app.hub import download_policy
+    from vt_robosuite.app.hub import check_repo_id, download_policy
+
+    check_repo_id(path_or_id, "--policy.path", not_a_folder=True)
 
     downloaded = download_policy(path_or_id, revision=revision)
     # a policy pushed by `vt-slac push` carries its run.json: evaluate in the task it was trained on

@@ -32,9 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not hub.is_hub_repo_id(args.repo_id):
-        print(f"vt-slac push: --repo-id must look like USER/NAME, got {args.repo_id!r}", file=sys.stderr)
-        return 1
+    from vt_robosuite.app.tasks import UsageError
+
+    try:
+        hub.check_repo_id(args.repo_id)
+    except UsageError as error:
+        print(f"vt-slac push: error: {error}", file=sys.stderr)
+        return 2
     try:
         if args.dry_run:
             return _dry_run(args)

@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repo-id", required=True, help="dataset id USER/NAME (also the Hub repo with --push-to-hub)")
     parser.add_argument("--root", type=Path, default=None,
                         help="dataset folder (default: LeRobot's $HF_LEROBOT_HOME/<repo-id>); must not exist")
-    parser.add_argument("--overwrite", action="store_true", help="delete an existing dataset folder first")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder (only a LeRobotDataset folder is replaced)")
     parser.add_argument("--push-to-hub", action="store_true", help="upload the dataset with a dataset card when done")
     parser.add_argument("--private", action="store_true", help="with --push-to-hub: create a private repo")
     parser.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (default 0)")
@@ -166,14 +166,38 @@ def record_command(args: argparse.Namespace) -> str:
     return shlex.join(words)
 
 
+def check_replaceable(root: Path) -> None:
+    """`--overwrite` replaces only what `record` itself writes: a LeRobotDataset folder (a `meta/info.json` in
+    LeRobot's format) or an empty folder. Anything else is refused, untouched."""
+    from vt_robosuite.app.hub import read_dataset_info
+
+    if not root.is_dir():
+        raise FileExistsError(f"--root {root} is a file, not a dataset folder; --overwrite only replaces a "
+                              "LeRobotDataset folder. Nothing was deleted.")
+    if not any(root.iterdir()):
+        return
+    try:
+        info = read_dataset_info(root)
+    except FileNotFoundError:
+        info = None
+    if not (isinstance(info, dict) and {"codebase_version", "fps", "features"} <= info.keys()):
+        raise FileExistsError(
+            f"{root} is not a LeRobotDataset folder (no {root / 'meta' / 'info.json'} in LeRobot's format); "
+            "--overwrite only replaces a dataset folder. Nothing was deleted: pick another --root, or remove "
+            "the folder yourself if you mean it.")
+
+
 def _run(args: argparse.Namespace) -> int:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.utils.constants import HF_LEROBOT_HOME
     from tqdm import tqdm
 
     import vt_robosuite
+    from vt_robosuite.app.hub import check_repo_id
     from vt_robosuite.lerobot_env import VTRobosuiteEnv
 
+    # Every argument is checked (the repo id, the task, its expert or the policy) before a folder is touched.
+    check_repo_id(args.repo_id)
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes}: expected >= 1")
     env_config = VTRobosuiteEnv(task=args.task, camera_size=args.camera_size, occlusion=args.occlusion,
@@ -182,18 +206,24 @@ def _run(args: argparse.Namespace) -> int:
     if root.exists():
         if not args.overwrite:
             raise FileExistsError(f"dataset folder {root} exists; pass --overwrite to replace it or another --root")
-        shutil.rmtree(root)
+        check_replaceable(root)
 
     env = vt_robosuite.make(env_config.task, **env_config.gym_kwargs)
-    actor = (ExpertActor(env, args.expert_noise, args.seed) if args.policy == EXPERT
-             else PolicyActor(args.policy, env_config, args.device))
-    dataset = LeRobotDataset.create(
-        repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
-        robot_type="panda" if env_config.task in vt_robosuite.TASK_IDS else None, use_videos=True,
-        # only the decoder of this (write-only) object; naming it skips LeRobot's torchcodec probe, which prints a
-        # long traceback where torchcodec's FFmpeg libraries are missing
-        video_backend="pyav",
-    )
+    try:
+        actor = (ExpertActor(env, args.expert_noise, args.seed) if args.policy == EXPERT
+                 else PolicyActor(args.policy, env_config, args.device))
+        if root.exists():
+            shutil.rmtree(root)
+        dataset = LeRobotDataset.create(
+            repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
+            robot_type="panda" if env_config.task in vt_robosuite.TASK_IDS else None, use_videos=True,
+            # only the decoder of this (write-only) object; naming it skips LeRobot's torchcodec probe, which prints
+            # a long traceback where torchcodec's FFmpeg libraries are missing
+            video_backend="pyav",
+        )
+    except BaseException:
+        env.close()
+        raise
     successes, frames = [], 0
     try:
         with tqdm(total=args.episodes, unit="episode", desc=f"record {env_config.task}", disable=args.no_progress) as bar:

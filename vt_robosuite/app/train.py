@@ -51,34 +51,25 @@ def _run(args: argparse.Namespace) -> int:
     import torch
 
     from vt_robosuite.app import checkpoint as ckpt
-    from vt_robosuite.app.run_config import (build_run_config, check_resume_flags, default_run_dir,
-                                             read_run_config, write_run_config)
+    from vt_robosuite.app.run_config import build_run_config, default_run_dir, write_run_config
+    from vt_robosuite.app.run_lock import run_lock
     from vt_robosuite.app.trainer import Trainer
 
     if args.threads is not None and args.threads < 1:
         raise UsageError(f"--threads must be >= 1, got {args.threads}")
     torch.set_num_threads(args.threads or auto_threads())
     if args.resume is not None:
-        if args.out is not None:
-            raise UsageError("--resume continues a run in its own folder; --out cannot be combined with it")
-        checkpoint = ckpt.find_checkpoint(args.resume) if args.resume.is_dir() else None
-        if checkpoint is None:
-            raise UsageError(f"--resume {args.resume}: no such folder")
+        # Checked read-only first (a refusal writes nothing), then again under the run folder's lock: another
+        # process may have moved the run on in between.
+        checkpoint, config = _resume_target(args, quiet=False)
         run_dir = checkpoint.parent.parent
-        config = read_run_config(run_dir)
-        check_resume_flags(config, task=args.task, encoder=args.encoder, seed=args.seed, preset=args.preset,
-                           overrides=args.overrides)
-        if args.steps is not None:
-            config.schedule.total_env_steps = args.steps
-        if args.device is not None:
-            config.device = args.device
-        _check_device(config.device)
-        _check_wandb(config.wandb)
-        loaded = ckpt.load_checkpoint(checkpoint, device=config.device)
-        write_run_config(config, run_dir)
-        trainer = Trainer(config, run_dir, resume=loaded, progress=not args.no_progress)
-        print(f"resuming {run_dir} from {checkpoint.name} at {trainer.counters.env_steps} env steps")
-        return trainer.train()
+        with run_lock(run_dir, "--resume"):
+            checkpoint, config = _resume_target(args, quiet=True)
+            loaded = ckpt.load_checkpoint(checkpoint, device=config.device)
+            write_run_config(config, run_dir)
+            trainer = Trainer(config, run_dir, resume=loaded, progress=not args.no_progress)
+            print(f"resuming {run_dir} from {checkpoint.name} at {trainer.counters.env_steps} env steps")
+            return trainer.train()
 
     config = build_run_config(
         args.task or DEFAULTS["task"], args.encoder or DEFAULTS["encoder"],
@@ -90,9 +81,41 @@ def _run(args: argparse.Namespace) -> int:
     run_dir = args.out or default_run_dir(config)
     if (run_dir / "run.json").exists():
         raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
-    write_run_config(config, run_dir)
-    print(f"run folder: {run_dir}")
-    return Trainer(config, run_dir, progress=not args.no_progress).train()
+    with run_lock(run_dir, "--out"):
+        if (run_dir / "run.json").exists():  # made by another process since the check above
+            raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
+        try:
+            write_run_config(config, run_dir)
+        except OSError as error:
+            raise UsageError(f"--out {run_dir}: cannot write the run folder: {ckpt.describe_os_error(error)}") from None
+        print(f"run folder: {run_dir}")
+        return Trainer(config, run_dir, progress=not args.no_progress).train()
+
+
+def _resume_target(args: argparse.Namespace, quiet: bool):
+    """(checkpoint folder, run config with --steps / --device applied) for `--resume`, every flag checked."""
+    from vt_robosuite.app import checkpoint as ckpt
+    from vt_robosuite.app.run_config import check_resume_flags, read_run_config
+
+    if args.out is not None:
+        raise UsageError("--resume continues a run in its own folder; --out cannot be combined with it")
+    if not args.resume.is_dir():
+        raise UsageError(f"--resume {args.resume}: no such folder")
+    checkpoint = ckpt.find_checkpoint(args.resume, quiet=quiet)
+    config = read_run_config(checkpoint.parent.parent)
+    check_resume_flags(config, task=args.task, encoder=args.encoder, seed=args.seed, preset=args.preset,
+                       overrides=args.overrides)
+    done = (ckpt.manifest_meta(checkpoint) or {}).get("env_steps")
+    if args.steps is not None:
+        if isinstance(done, int) and args.steps < done:
+            raise UsageError(f"--steps {args.steps}: the run is already at {done} env steps ({checkpoint.name}); "
+                             f"pass --steps {done} or more to continue it. Nothing was written.")
+        config.schedule.total_env_steps = args.steps
+    if args.device is not None:
+        config.device = args.device
+    _check_device(config.device)
+    _check_wandb(config.wandb)
+    return checkpoint, config
 
 
 def auto_threads() -> int:

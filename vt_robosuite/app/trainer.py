@@ -160,7 +160,8 @@ class Trainer:
                                     self.counters.pretrain_updates if self._pretraining() else 0)
         self._sync_wall_time()
         meta = {"reason": reason, "env_steps": self.counters.env_steps, "task": self.config.task,
-                "encoder": self.config.encoder, "seed": self.config.seed}
+                "encoder": self.config.encoder, "seed": self.config.seed,
+                "pretrain_updates": self.counters.pretrain_updates}
         try:
             path = ckpt.save_checkpoint(self.run_dir, name, self.slac, self.trainer_state(), self.replay.state_dict(),
                                         keep=self.schedule.keep_checkpoints, meta=meta)
@@ -168,6 +169,15 @@ class Trainer:
             self._print(f"WARNING: {error}")
             return None
         return path
+
+    def _last_saved(self) -> str:
+        """What a resume would start from, for the message after a failed save."""
+        try:
+            checkpoint = ckpt.find_checkpoint(self.run_dir, quiet=True)
+        except ckpt.CheckpointError:
+            return "no checkpoint of this run was saved"
+        steps = (ckpt.manifest_meta(checkpoint) or {}).get("env_steps", "?")
+        return f"the last saved checkpoint is {checkpoint.name} at {steps} env steps ({checkpoint})"
 
     # --- the loop ------------------------------------------------------------------------------------------------
 
@@ -192,12 +202,15 @@ class Trainer:
                 self._loop()
             if self.stop_signal is not None:
                 path = self.save(f"signal {self.stop_signal}")
+                if path is None:
+                    self._print(f"ERROR: stopped by {self.stop_signal} at {self.counters.env_steps} env steps, but "
+                                f"its checkpoint could not be written: {self._last_saved()}")
+                    return 1
                 self._write_curve()
                 self._print(f"stopped by {self.stop_signal} at {self.counters.env_steps} env steps; checkpoint "
                             f"{path}; resume with: vt-slac train --resume {self.run_dir}")
-                return 0 if path is not None else 1
-            self._finish()
-            return 0
+                return 0
+            return self._finish()
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
@@ -355,12 +368,16 @@ class Trainer:
 
     # --- the end of a run ----------------------------------------------------------------------------------------
 
-    def _finish(self) -> None:
+    def _finish(self) -> int:
         c = self.counters
         if self.last_eval is None or self.last_eval["env_steps"] != c.env_steps:
             self._evaluate()
         video = self._record_video() if self.schedule.video else None
-        self.save("end of run")
+        if self.save("end of run") is None:  # not a finished run: no summary.json, a non-zero exit
+            self._print(f"ERROR: the run reached {c.env_steps} env steps but its final checkpoint could not be "
+                        f"written; {self._last_saved()}. Free the space, then vt-slac train --resume "
+                        f"{self.run_dir} redoes the rest.")
+            return 1
         self._write_curve()
         self._sync_wall_time()
         summary = {"run_dir": str(self.run_dir), "task": self.config.task, "encoder": self.config.encoder,
@@ -373,6 +390,7 @@ class Trainer:
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
                     f"{self.last_eval['success_rate']:.2f} (random {self.baseline['success_rate']:.2f}); "
                     f"run folder {self.run_dir}")
+        return 0
 
     def _record_video(self) -> Path | None:
         from vt_robosuite.app.video import compose_frames, write_video

@@ -1,4 +1,4 @@
-"""Evaluation videos: the camera image with the wrist wrench drawn beside it, as MP4 (H.264) or a GIF fallback."""
+"""Evaluation videos: the camera image with the wrist wrench drawn beside it, as MP4 (H.264 when available) or GIF."""
 
 from __future__ import annotations
 
@@ -91,18 +91,31 @@ def _caption(image: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(canvas)
 
 
+# MP4 encoders in order of preference: H.264 (libx264, or Cisco's OpenH264 in builds without x264), then FFmpeg's
+# built-in MPEG-4 Part 2 encoder, which every FFmpeg (and so every PyAV wheel or build) has.
+MP4_CODECS = ("libx264", "libopenh264", "mpeg4")
+
+
 def write_video(frames: np.ndarray, path: Path, fps: float) -> Path:
-    """Write MP4 through PyAV; if that fails (no encoder) or a .gif was asked for, write a GIF. Returns the path."""
+    """Write `frames` to `path`, a GIF when it is named .gif, else an MP4 through PyAV with the first encoder of
+    MP4_CODECS that works (a note names the codec when it is not H.264). Returns `path`; never another file."""
     import imageio.v3 as iio
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() != ".gif":
+    if path.suffix.lower() == ".gif":
+        iio.imwrite(path, frames, plugin="pillow", duration=1000 / fps, loop=0)
+        return path
+    failures = []
+    for codec in MP4_CODECS:
         try:
-            iio.imwrite(path, frames, plugin="pyav", codec="libx264", fps=fps)
-            return path
-        except Exception as error:  # missing codec in the av build, etc.
-            print(f"MP4 writing failed ({error}); writing a GIF instead")
-            path = path.with_suffix(".gif")
-    iio.imwrite(path, frames, plugin="pillow", duration=1000 / fps, loop=0)
-    return path
+            iio.imwrite(path, frames, plugin="pyav", codec=codec, fps=fps)
+        except Exception as error:  # the codec is missing from this FFmpeg build, or cannot open
+            failures.append(f"{codec}: {(str(error).splitlines() or [''])[0]}")
+            continue
+        if failures:
+            print(f"note: no H.264 encoder in this PyAV build ({'; '.join(failures)}); wrote {path} with {codec}")
+        return path
+    path.unlink(missing_ok=True)
+    raise RuntimeError(f"cannot write {path}: no MP4 encoder of PyAV works ({'; '.join(failures)}); "
+                       "name the video .gif to write a GIF instead")
