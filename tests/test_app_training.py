@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import shutil
 import signal
@@ -237,3 +238,76 @@ def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):
     assert 0 < summary["counters"]["env_steps"] < 100
     assert summary["final_eval"]["env_steps"] == summary["counters"]["env_steps"]  # a final evaluation happened
     assert ckpt.find_checkpoint(run_dir).name == f"step_{summary['counters']['env_steps']:09d}"
+
+
+# --- reliability: one writer per run folder, clear refusals, no failed save reported as success ----------------------
+
+
+def test_concurrent_resume_is_refused_naming_the_holder_and_a_crash_releases_the_lock(short_run, tmp_path, capsys):
+    """A second `train` on a run folder in use exits 2 naming the holder's pid and host; the kernel drops the
+    lock when its holder dies (here: SIGKILL), so no stale lock is left."""
+    import socket
+
+    from vt_robosuite.app.run_lock import run_lock
+
+    run_dir = tmp_path / "busy"
+    shutil.copytree(short_run, run_dir)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from vt_robosuite.app.run_lock import run_lock\n"
+         f"with run_lock({str(run_dir)!r}):\n    print('locked', flush=True); time.sleep(120)"],
+        cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        run_json = (run_dir / "run.json").read_bytes()
+        assert train("--resume", str(run_dir), "--steps", "300") == 2
+        err = capsys.readouterr().err
+        assert f"{run_dir} is in use by another vt-slac train (pid {holder.pid} on host {socket.gethostname()}" in err
+        assert (run_dir / "run.json").read_bytes() == run_json
+        assert ckpt.find_checkpoint(run_dir).name == "step_000000200"
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+    with run_lock(run_dir, "--resume"):  # free again
+        pass
+
+
+def test_unreadable_trainer_state_with_a_consistent_manifest_is_refused_naming_it(short_run, tmp_path, capsys):
+    broken = tmp_path / "garbage"
+    shutil.copytree(short_run, broken)
+    checkpoint = ckpt.find_checkpoint(broken)
+    (checkpoint / "trainer_state.pt").write_bytes(b"not a torch file" * 64)
+    ckpt.write_manifest(checkpoint, ckpt.manifest_meta(checkpoint))  # the manifest agrees with the garbage
+    assert train("--resume", str(broken), "--steps", "300") == 2
+    err = capsys.readouterr().err
+    assert f"checkpoint file {checkpoint / 'trainer_state.pt'} cannot be read" in err
+
+
+def test_resume_with_fewer_steps_than_the_run_has_done_is_refused(short_run, capsys):
+    before = {p: p.stat().st_mtime_ns for p in short_run.rglob("*") if p.is_file()}
+    assert train("--resume", str(short_run), "--steps", "100") == 2
+    err = capsys.readouterr().err
+    assert "--steps 100: the run is already at 200 env steps" in err
+    assert {p: p.stat().st_mtime_ns for p in short_run.rglob("*") if p.is_file()} == before
+
+
+def test_failed_final_checkpoint_exits_non_zero_naming_the_last_saved_step(short_run, tmp_path, monkeypatch,
+                                                                          capsys):
+    """A full disk at the end of the run: not reported as done, the OS's words for the failure, the step a resume
+    would start from."""
+    run_dir = tmp_path / "full"
+    shutil.copytree(short_run, run_dir)
+    save_policy = ckpt.save_policy
+
+    def disk_full_at_300(slac, directory):
+        if "step_000000300" in str(directory):
+            raise OSError(errno.ENOSPC)  # as a write would raise it: errno only, no text
+        save_policy(slac, directory)
+
+    monkeypatch.setattr(ckpt, "save_policy", disk_full_at_300)
+    assert train("--resume", str(run_dir), "--steps", "300") == 1
+    captured = capsys.readouterr()
+    out = captured.out + captured.err
+    assert "No space left on device (ENOSPC)" in out
+    assert "the last saved checkpoint is step_000000200 at 200 env steps" in out
+    assert "done:" not in out
+    assert ckpt.find_checkpoint(run_dir).name == "step_000000200"

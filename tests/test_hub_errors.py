@@ -104,4 +104,4 @@ def test_push_of_a_folder_that_is_not_a_policy(loopback_hub, tmp_path, capsys): 
     code, err = push_cli(tmp_path, f"{USER}/x", capsys)
     assert code == 1 and "config.json, model.safetensors missing" in err
     code, err = push_cli(tmp_path, "not-a-repo-id", capsys)
-    assert code == 1 and "USER/NAME" in err
+    assert code == 2 and "USER/NAME" in err

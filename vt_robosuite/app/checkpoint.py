@@ -58,9 +58,13 @@ def describe_os_error(error: BaseException) -> str:
     cause: BaseException | None = error
     while cause is not None and id(cause) not in seen:
         seen.add(id(cause))
-        if isinstance(cause, OSError) and cause.errno:
+        # OSError(errno.ENOSPC), with the code as its only argument, leaves .errno unset
+        code = cause.errno if isinstance(cause, OSError) else None
+        if isinstance(cause, OSError) and code is None and len(cause.args) == 1 and isinstance(cause.args[0], int):
+            code = cause.args[0]
+        if code in errno.errorcode:
             where = f": {cause.filename}" if cause.filename else ""
-            return f"{os.strerror(cause.errno)} ({errno.errorcode.get(cause.errno, cause.errno)}){where}"
+            return f"{os.strerror(code)} ({errno.errorcode[code]}){where}"
         cause = cause.__cause__ or cause.__context__
     return str(error)
 
