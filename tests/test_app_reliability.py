@@ -18,7 +18,6 @@ from test_app_units import _save, fake_policy_io  # noqa: F401 - the fixture
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.cli import main
-from vt_robosuite.app.hub import check_repo_id
 from vt_robosuite.app.tasks import UsageError
 
 BAD_REPO_IDS = ("noslash", "bad id/with spaces!", "../../somewhere/escape", "a/b/c", "alice/..", "/abs/x")
@@ -28,6 +27,8 @@ RECORD = ["record", "--task", "DoorOpen-v0", "--episodes", "1", "--episode-lengt
 
 
 def test_repo_ids_are_checked_by_huggingface_hubs_rules_plus_a_namespace():
+    from vt_robosuite.app.hub import check_repo_id
+
     assert check_repo_id("alice/vt-slac_door.v2") == "alice/vt-slac_door.v2"
     for bad in BAD_REPO_IDS:
         with pytest.raises(UsageError, match="not a Hub repo id of the form USER/NAME"):
@@ -133,7 +134,7 @@ def test_a_checkpoint_symlinked_out_of_the_run_folder_is_refused(tmp_path, fake_
     with pytest.raises(ckpt.CheckpointError, match="refusing to follow it"):
         ckpt.find_checkpoint(tmp_path / "run")
     (root / ckpt.LATEST).unlink()  # and the fallback ignores it
-    assert ckpt.find_checkpoint(tmp_path / "run", quiet=True).name == "step_000000003"
+    assert ckpt.find_checkpoint(tmp_path / "run").name == "step_000000003"
 
 
 def test_missing_latest_falls_back_to_the_newest_complete_checkpoint(tmp_path, fake_policy_io, capsys):  # noqa: F811
@@ -170,7 +171,7 @@ def test_the_end_of_pre_training_counts_as_newer_than_its_middle(tmp_path, fake_
     _save(tmp_path, ckpt.checkpoint_name(100, 5), 100.0, keep=3, meta={"env_steps": 100, "pretrain_updates": 5})
     _save(tmp_path, ckpt.checkpoint_name(100), 100.0, keep=3, meta={"env_steps": 100, "pretrain_updates": 10})
     (tmp_path / ckpt.CHECKPOINTS / ckpt.LATEST).unlink()
-    assert ckpt.find_checkpoint(tmp_path, quiet=True).name == "step_000000100"
+    assert ckpt.find_checkpoint(tmp_path).name == "step_000000100"
     _save(tmp_path, ckpt.checkpoint_name(200), 200.0, keep=1, meta={"env_steps": 200, "pretrain_updates": 10})
     assert sorted(p.name for p in (tmp_path / ckpt.CHECKPOINTS).iterdir()) == ["latest", "step_000000200"]
 

@@ -276,7 +276,8 @@ def test_unreadable_trainer_state_with_a_consistent_manifest_is_refused_naming_i
     shutil.copytree(short_run, broken)
     checkpoint = ckpt.find_checkpoint(broken)
     (checkpoint / "trainer_state.pt").write_bytes(b"not a torch file" * 64)
-    ckpt.write_manifest(checkpoint, ckpt.manifest_meta(checkpoint))  # the manifest agrees with the garbage
+    meta = json.loads((checkpoint / "manifest.json").read_text())["meta"]
+    ckpt.write_manifest(checkpoint, meta)  # the manifest agrees with the garbage
     assert train("--resume", str(broken), "--steps", "300") == 2
     err = capsys.readouterr().err
     assert f"checkpoint file {checkpoint / 'trainer_state.pt'} cannot be read" in err
