@@ -312,3 +312,4 @@ def test_failed_final_checkpoint_exits_non_zero_naming_the_last_saved_step(short
     assert "the last saved checkpoint is step_000000200 at 200 env steps" in out
     assert "done:" not in out
     assert ckpt.find_checkpoint(run_dir).name == "step_000000200"
+    assert _counters(run_dir)["env_steps"] == 200  # summary.json is still the one of the finished 200-step run
