@@ -134,8 +134,6 @@ def save_checkpoint(
 
     `write_hook(tmp_dir)` runs after the payload is written and before the manifest (tests use it to inject faults).
     """
-    import torch
-
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(parents=True, exist_ok=True)
     tmp = root / f"{TMP_PREFIX}{name}-{os.getpid()}"
@@ -227,8 +225,9 @@ def _checkpoints_newest_first(root: Path) -> list[tuple[Path, dict | None]]:
         if match is None or not path.is_dir() or not _inside(root, path):
             continue
         meta = manifest_meta(path)
-        pretrain = (meta or {}).get("pretrain_updates", int(match[2] or 0))
-        found.append(((int(match[1]), int(pretrain), path.name), path, meta))
+        pretrain = (meta or {}).get("pretrain_updates")
+        pretrain = pretrain if isinstance(pretrain, int) else int(match[2] or 0)
+        found.append(((int(match[1]), pretrain, path.name), path, meta))
     return [(path, meta) for _, path, meta in sorted(found, key=lambda item: item[0], reverse=True)]
 
 

@@ -42,8 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
     parser.add_argument("--repo-id", required=True, help="dataset id USER/NAME (also the Hub repo with --push-to-hub)")
     parser.add_argument("--root", type=Path, default=None,
-                        help="dataset folder (default: LeRobot's $HF_LEROBOT_HOME/<repo-id>); must not exist")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset folder (only a LeRobotDataset folder is replaced)")
+                        help="dataset folder (default: LeRobot's $HF_LEROBOT_HOME/<repo-id>); must not exist, "
+                             "unless --overwrite")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing dataset folder (only a LeRobotDataset folder or an empty one)")
     parser.add_argument("--push-to-hub", action="store_true", help="upload the dataset with a dataset card when done")
     parser.add_argument("--private", action="store_true", help="with --push-to-hub: create a private repo")
     parser.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (default 0)")
