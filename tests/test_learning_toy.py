@@ -1,9 +1,13 @@
-"""A real learning test: SLAC with the fusion encoder beats a random policy on ToyReach by a clear margin.
+"""A real learning test: SLAC with the fusion encoder beats a random policy on ToyReach by a wide margin.
 
 ToyReach (vt_robosuite/envs/toy_reach.py): the probe starts at the centre, the goal is somewhere else and is seen
-only in the pixels; touching it is felt in the wrench. Return = sum of -distance + 1 on the goal over 50 steps:
-random about -45, going to the goal and staying about +45. Small sizes (32x32 images, S = 4, narrow networks)
-keep it to a few minutes on 2 CPU cores; the seed is fixed.
+only in the pixels; touching it is felt in the wrench. Return = sum of -distance + 1 on the goal over 25 steps: a
+policy that goes straight to the goal and stays scores +23.4 on the evaluation goals, a random one -22.2 (std 9.4
+per episode). Short episodes give the policy twice as many goals to learn from per env step as 50-step ones.
+Small sizes (32x32 images, S = 4, narrow networks) keep it to a few minutes on 2 CPU cores; the seed is fixed.
+
+The margin is asserted on paired episodes (the same 50 goals for the random and the learned policy), far below
+what was measured and far above the spread between seeds and CPUs (see MARGIN).
 """
 
 import numpy as np
@@ -15,7 +19,8 @@ from vt_slac import SLAC, ObservationHistory, SequenceReplay, SlacConfig
 
 SIZE, HISTORY = 32, 5
 RANDOM_STEPS, MODEL_PRETRAIN_STEPS, TOTAL_STEPS = 1000, 1000, 5000
-MARGIN = 10.0  # return points over the random mean of 20 episodes (one episode: std about 15); seeds 0, 1 gave 13, 16
+EPISODE_STEPS, EVAL_EPISODES = 25, 50
+MARGIN = 10.0  # return points over the random policy on the same 50 goals; see the module docstring
 
 
 def toy_config() -> SlacConfig:
@@ -28,10 +33,10 @@ def toy_config() -> SlacConfig:
 
 def make_env() -> ToyReachEnv:
     return ToyReachEnv(camera_size=SIZE, wrench_history_len=HISTORY, step_size=0.25, goal_radius=0.25,
-                       probe_radius=0.15)
+                       probe_radius=0.15, max_episode_steps=EPISODE_STEPS)
 
 
-def evaluate(env, config, policy, episodes=20, first_seed=10_000) -> float:
+def evaluate(env, config, policy, episodes=EVAL_EPISODES, first_seed=10_000) -> float:
     returns = []
     for episode in range(episodes):
         obs, _ = env.reset(seed=first_seed + episode)
