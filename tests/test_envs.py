@@ -22,7 +22,7 @@ TASK_INFO_KEYS = {
 
 @pytest.fixture(scope="module", params=TASKS)
 def env(request):
-    e = vt_robosuite.make(request.param)
+    e = vt_robosuite.make(request.param, render_mode="rgb_array")
     e.task_id = request.param
     yield e
     e.close()
@@ -63,7 +63,7 @@ def test_make_accepts_full_id_and_kwargs():
     try:
         obs, _ = e.reset(seed=0)
         assert obs["pixels"].shape == (64, 64, 3)
-        assert e.unwrapped.task.occlusion == "none"
+        assert e.unwrapped.sim_env.occlusion == "none"
     finally:
         e.close()
 
@@ -116,7 +116,7 @@ def test_observation_keys_shapes_dtypes(env):
 
 def test_agent_pos_is_eef_and_gripper(env):
     obs, _ = env.reset(seed=2)
-    task = env.unwrapped.task
+    task = env.unwrapped.sim_env
     np.testing.assert_allclose(obs["agent_pos"][:3], task.eef_pos, atol=1e-6)
     if ACTION_DIMS[env.task_id] == 4:
         assert 0.0 < obs["agent_pos"][3] <= 0.081
@@ -165,7 +165,7 @@ def test_reset_without_seed_varies(env):
 def test_wrench_reacts_to_contact_and_not_to_free_motion():
     e = vt_robosuite.make("Push-v0", occlusion="none")
     try:
-        task = e.unwrapped.task
+        task = e.unwrapped.sim_env
         e.reset(seed=0)
         # free motion in the air: speed up, reverse, stop; the cube is far below
         free = []
@@ -199,7 +199,7 @@ def test_wrench_history_is_per_physics_step():
         obs, *_ = e.step(np.array([1, 0, 0], dtype=np.float32))
         hist = obs["wrench_history"]
         assert len(np.unique(hist[:, 0])) > 10  # a different reading at each of the 25 physics steps
-        np.testing.assert_allclose(hist[-1], e.unwrapped.task._read_wrench(), atol=1e-5)
+        np.testing.assert_allclose(hist[-1], e.unwrapped.sim_env._read_wrench(), atol=1e-5)
     finally:
         e.close()
 
@@ -225,7 +225,7 @@ def test_occluders_never_collide(level, expected):
 
     e = vt_robosuite.make("Pick-v0", occlusion=level)
     try:
-        task = e.unwrapped.task
+        task = e.unwrapped.sim_env
         m, d = task.sim.model._model, task.sim.data._data
         ids = set(task._occluders.geom_ids.tolist())
         for g in ids:
@@ -272,7 +272,7 @@ def test_bad_actions_raise_and_leave_state(bad):
     try:
         e.reset(seed=0)
         e.step(np.array([0.3, 0.0, 0.0], dtype=np.float32))
-        task = e.unwrapped.task
+        task = e.unwrapped.sim_env
         before = _state(task)
         with pytest.raises(ValueError, match=r"\(3,\)"):
             e.unwrapped.step(bad)
@@ -303,6 +303,22 @@ def test_out_of_range_actions_are_clipped():
             assert a["agent_pos"].tobytes() == b["agent_pos"].tobytes()
     finally:
         e.close()
+
+
+def test_defaults_follow_gymnasium_and_tasks_are_described():
+    """render_mode defaults to None (gymnasium's default): render() draws nothing. `task` and `task_description`
+    are the same plain-language string, which LeRobot's evaluation passes language-conditioned policies."""
+    from vt_robosuite.envs.registration import ALL_IDS, TASK_DESCRIPTIONS
+
+    e = vt_robosuite.make("Push-v0")
+    try:
+        assert e.render_mode is None and e.render() is None
+        assert e.unwrapped.task == e.unwrapped.task_description == TASK_DESCRIPTIONS["Push-v0"]
+        assert e.get_wrapper_attr("task_description") == TASK_DESCRIPTIONS["Push-v0"]  # what a vector env's call() reads
+    finally:
+        e.close()
+    assert set(TASK_DESCRIPTIONS) == set(ALL_IDS)
+    assert len(set(TASK_DESCRIPTIONS.values())) == len(TASK_DESCRIPTIONS)
 
 
 def test_invalid_render_mode_and_task():
@@ -336,7 +352,7 @@ def test_door_curriculum_starts_partly_open():
 def test_peg_starts_in_hand():
     e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
     try:
-        task = e.unwrapped.task
+        task = e.unwrapped.sim_env
         for s in range(3):
             _, info = e.reset(seed=s)
             assert info["failure"] == "" and info["tilt"] < 0.05 and info["depth"] == 0.0
@@ -354,7 +370,7 @@ def test_fast_controller_matches_robosuite():
 
     e = vt_robosuite.make("DoorOpen-v0", occlusion="none")
     try:
-        task = e.unwrapped.task
+        task = e.unwrapped.sim_env
         e.reset(seed=0)
         robot = task.robots[0]
         fast = _FastOSC(task)

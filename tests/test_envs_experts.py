@@ -59,7 +59,7 @@ def test_make_expert_rejects_unknown_env():
 def test_expert_works_on_the_robosuite_task_too():
     env = vt_robosuite.make("DoorOpen-v0", occlusion="none")
     try:
-        task = env.unwrapped.task
+        task = env.unwrapped.sim_env
         expert = make_expert(task)
         obs = task.reset(seed=1)
         expert.reset()

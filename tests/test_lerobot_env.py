@@ -1,20 +1,24 @@
-"""The LeRobot env type `vt_robosuite`: registration through the plugin, features read from the tasks, and
-LeRobot's own evaluation loop driving a `vt_slac` policy in a task (ToyReach: fast, numpy only)."""
+"""The LeRobot env type `vt_robosuite`: registration through its own plugin distribution, features from the static
+table (checked against the built tasks), the state with the wrench, and LeRobot's own evaluation loop driving a
+`vt_slac` policy in a task (ToyReach: fast, numpy only), with sync and async vector envs."""
 
 import subprocess
 import sys
 
 import draccus
+import numpy as np
 import pytest
 import torch
 
-import lerobot_policy_vt_slac  # noqa: F401  (what LeRobot's plugin loader imports: registers the env type too)
+import lerobot_env_vt_robosuite  # noqa: F401  (what LeRobot's plugin loader imports: registers the env type)
 from lerobot.configs import FeatureType
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env, make_env_pre_post_processors
+from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
-from vt_robosuite.lerobot_env import IMAGE_KEY, VTRobosuiteEnv, policy_features_for
+from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, TASK_SHAPES, VTRobosuiteEnv, policy_features_for
+from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,
@@ -26,30 +30,68 @@ def test_env_type_is_registered_and_parses_flags():
     config = draccus.parse(VTRobosuiteEnv, args=["--task=ToyReach-v0", "--camera_size=32", "--episode_length=7"])
     assert (config.gym_id, config.fps, config.package_name) == ("vt_robosuite/ToyReach-v0", 20, "vt_robosuite")
     assert config.gym_kwargs == {"render_mode": "rgb_array", "max_episode_steps": 7, "camera_size": 32}
+    assert config.task_description == TASK_DESCRIPTIONS["ToyReach-v0"]
     with pytest.raises(ValueError, match="DoorOpen-v0"):  # the registration's error lists the valid names
         VTRobosuiteEnv(task="DoorClose-v0")
 
 
-def test_toy_features_come_from_the_task():
+def test_env_plugin_alone_registers_the_type_without_slac_or_a_simulator():
+    """LeRobot imports every installed distribution named `lerobot_env_*`; that import alone registers the type
+    (no vt_slac plugin), and making the config builds no env (no robosuite, no MuJoCo)."""
+    code = (
+        "import importlib.metadata, sys, lerobot_env_vt_robosuite\n"
+        "from lerobot.envs.configs import EnvConfig\n"
+        "config = EnvConfig.get_choice_class('vt_robosuite')(task='Pick-v0')\n"
+        "print(importlib.metadata.distribution('lerobot_env_vt_robosuite').metadata['Name'])\n"
+        "print(config.features['observation.state'].shape)\n"
+        "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))\n"
+    )
+    name, state_shape, modules = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                                text=True).stdout.splitlines()
+    assert name.startswith("lerobot_env_") and state_shape == "(10,)"
+    loaded = set(modules.split()) & {"vt_slac", "lerobot_policy_vt_slac", "robosuite", "mujoco"}
+    assert not loaded, f"importing the env plugin and making a config pulled in {sorted(loaded)}"
+
+
+@pytest.mark.parametrize("task", list(TASK_SHAPES))
+def test_static_features_match_the_built_task(task):
+    import vt_robosuite
+
+    config = VTRobosuiteEnv(task=task)
+    env = vt_robosuite.make(task)
+    try:
+        spaces = env.observation_space.spaces
+        assert config.features[IMAGE_KEY].shape == spaces["pixels"].shape
+        assert config.features["observation.wrench_history"].shape == spaces["wrench_history"].shape
+        assert config.features["action"].shape == env.action_space.shape
+        assert spaces["agent_pos"].shape[0] + spaces["wrench"].shape[0] == len(STATE_NAMES)
+        assert env.unwrapped.task_description == config.task_description
+    finally:
+        env.close()
+    size, history, action_dim = TASK_SHAPES[task]
+    assert config.policy_features() == policy_features_for(size, history, action_dim)
+    dataset = config.dataset_features()
+    assert all(ft["names"] is not None and len(ft["names"]) == ft["shape"][-1] for ft in dataset.values())
+
+
+def test_env_preprocessor_puts_the_wrench_into_the_state():
     config = VTRobosuiteEnv(task="ToyReach-v0", camera_size=32)
-    assert config.features_map == {"action": "action", "pixels": IMAGE_KEY, "agent_pos": "observation.state",
-                                   "wrench": "observation.wrench", "wrench_history": "observation.wrench_history"}
-    policy = config.policy_features()
-    assert policy[IMAGE_KEY].type is FeatureType.VISUAL and policy[IMAGE_KEY].shape == (3, 32, 32)
-    assert policy["observation.wrench_history"].shape == (5, 6) and policy["action"].shape == (2,)
-    assert config.dataset_features()[IMAGE_KEY]["dtype"] == "video"
+    import vt_robosuite
+
+    env = vt_robosuite.make("ToyReach-v0", camera_size=32)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(env.action_space.sample())
+    env_preprocessor, _ = config.get_env_processors()
+    batch = env_preprocessor(preprocess_observation({k: np.asarray(v)[None] for k, v in obs.items()}))
+    assert batch["observation.state"].shape == (1, len(STATE_NAMES))
+    np.testing.assert_array_equal(batch["observation.state"][0, :4].numpy(), obs["agent_pos"])
+    np.testing.assert_array_equal(batch["observation.state"][0, 4:].numpy(), obs["wrench"])
+    assert batch[IMAGE_KEY].shape == (1, 3, 32, 32)
+    assert set(config.policy_features()) - {"action"} <= set(batch)  # every declared input is served
 
 
-def test_door_open_features():
-    config = VTRobosuiteEnv(task="DoorOpen-v0")
-    shapes = {key: feature.shape for key, feature in config.policy_features().items()}
-    assert shapes == {"action": (3,), IMAGE_KEY: (3, 84, 84), "observation.state": (4,),
-                      "observation.wrench": (6,), "observation.wrench_history": (25, 6)}
-    # what checkpoints trained outside LeRobot declare, from the shapes alone
-    assert policy_features_for(84, 25, 3) == config.policy_features()
-
-
-def test_lerobot_eval_loop_runs_vt_slac_in_the_task(tmp_path):
+@pytest.mark.parametrize("use_async", [False, True], ids=["sync", "async"])
+def test_lerobot_eval_loop_runs_vt_slac_in_the_task(use_async):
     from lerobot.scripts.lerobot_eval import eval_policy_all
 
     env_config = VTRobosuiteEnv(task="ToyReach-v0", camera_size=32, episode_length=6)
@@ -60,9 +102,11 @@ def test_lerobot_eval_loop_runs_vt_slac_in_the_task(tmp_path):
     torch.manual_seed(0)
     policy = VTSlacPolicy(config)
     policy.eval()
+    tasks, select_action = [], policy.select_action
+    policy.select_action = lambda batch, **kw: tasks.append(batch.get("task")) or select_action(batch, **kw)
     preprocessor, postprocessor = make_pre_post_processors(config)
     env_preprocessor, env_postprocessor = make_env_pre_post_processors(env_config, config)
-    envs = make_env(env_config, n_envs=2)
+    envs = make_env(env_config, n_envs=2, use_async_envs=use_async)  # async: what lerobot-eval uses
     try:
         with torch.no_grad():
             info = eval_policy_all(envs=envs, policy=policy, env_preprocessor=env_preprocessor,
@@ -75,10 +119,5 @@ def test_lerobot_eval_loop_runs_vt_slac_in_the_task(tmp_path):
     overall = info["overall"]
     assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
     assert len(policy._histories) == 2  # one history per vectorized env
+    assert tasks and all(task == [TASK_DESCRIPTIONS["ToyReach-v0"]] * 2 for task in tasks)  # read from the envs
 
-
-def test_env_type_module_stays_off_the_policy():
-    code = "import sys, vt_robosuite.lerobot_env; print(' '.join(sorted(sys.modules)))"
-    loaded = {m.split(".")[0] for m in subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
-                                                      text=True).stdout.split()}
-    assert not loaded & {"vt_slac", "lerobot_policy_vt_slac", "robosuite"}, loaded & {"vt_slac", "lerobot_policy_vt_slac"}

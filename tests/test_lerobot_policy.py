@@ -193,6 +193,40 @@ def test_select_action_keeps_and_resets_the_episode_history():
         policy.select_action(wrong_camera)
 
 
+def test_select_action_acts_for_the_batch_in_one_pass_as_it_would_one_env_at_a_time():
+    policy = make_policy()
+    policy.eval()
+    g = torch.Generator().manual_seed(3)
+    steps = [{IMAGE_KEY: torch.rand(3, 3, IMAGE, IMAGE, generator=g), OBS_WRENCH: torch.randn(3, 6, generator=g),
+              OBS_WRENCH_HISTORY: torch.randn(3, K, 6, generator=g)} for _ in range(S + 1)]
+    calls = []
+    act_batch = policy.slac.act_batch
+    policy.slac.act_batch = lambda histories, **kw: calls.append(len(histories)) or act_batch(histories, **kw)
+    batched = torch.stack([policy.select_action(step) for step in steps])  # (T, 3, A)
+    assert calls == [3] * (S + 1)  # one encoder/actor pass per step for the three envs
+    for env in range(3):
+        policy.reset()
+        alone = torch.stack([policy.select_action({k: v[env : env + 1] for k, v in step.items()})[0] for step in steps])
+        torch.testing.assert_close(batched[:, env], alone, rtol=1e-4, atol=1e-5)
+
+
+def test_from_pretrained_refuses_weights_of_another_encoder_naming_the_tensors(tmp_path):
+    from lerobot_policy_vt_slac.modeling_vt_slac import CheckpointMismatchError
+
+    make_policy(encoder="concat").save_pretrained(tmp_path)
+    config = json.loads((tmp_path / "config.json").read_text())
+    config["encoder"] = "poe"
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    poe = set(make_policy(encoder="poe").state_dict())
+    concat = set(make_policy(encoder="concat").state_dict())
+    with pytest.raises(CheckpointMismatchError) as refused:
+        VTSlacPolicy.from_pretrained(tmp_path)  # LeRobot's default strict=False does not make it half-load
+    message = str(refused.value)
+    assert "encoder 'poe'" in message and f"{len(poe - concat)} tensors missing" in message
+    assert f"{len(concat - poe)} unexpected" in message
+    assert sorted(poe - concat)[0] in message and sorted(concat - poe)[0] in message
+
+
 def test_save_pretrained_round_trip_is_lerobot_eval_ready(tmp_path):
     policy = make_policy(channels_last=True)  # packed on save
     policy.save_pretrained(tmp_path)

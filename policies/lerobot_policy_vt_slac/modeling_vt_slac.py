@@ -20,7 +20,6 @@ import torch
 from torch import Tensor
 
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.utils import log_model_loading_keys
 from lerobot.utils.constants import ACTION, REWARD
 from lerobot.utils.device_utils import resolve_safetensors_device
 from safetensors.torch import load_file
@@ -28,6 +27,24 @@ from safetensors.torch import load_file
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
 from vt_slac import constants as C
 from vt_slac.algorithm import SLAC, ObservationHistory, check_finite
+
+
+class CheckpointMismatchError(RuntimeError):
+    """The weights file does not fit the model its config describes (missing, unexpected or reshaped tensors)."""
+
+
+def compare_state_dict(model: torch.nn.Module, stored: dict[str, tuple[int, ...]]) -> tuple[list, list, list]:
+    """Tensors of `model` absent from `stored` (name -> shape), stored names `model` lacks, and shape mismatches.
+    A tensor the model holds under several names (tied weights; safetensors keeps one name) is present when any
+    of its names is stored."""
+    state = model.state_dict()
+    aliases: dict = {}
+    for name, tensor in state.items():
+        aliases.setdefault((tensor.data_ptr(), tuple(tensor.shape)) if tensor.numel() else name, []).append(name)
+    missing = sorted(names[0] for names in aliases.values() if not any(n in stored for n in names))
+    unexpected = sorted(set(stored) - set(state))
+    reshaped = sorted(n for n in set(stored) & set(state) if tuple(state[n].shape) != tuple(stored[n]))
+    return missing, unexpected, reshaped
 
 
 def to_uint8_images(images: Tensor) -> Tensor:
@@ -89,10 +106,24 @@ class VTSlacPolicy(PreTrainedPolicy):
 
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        """Always strict, whatever `strict` says (LeRobot's `from_pretrained` and lerobot-eval pass False): a
+        checkpoint of another encoder or size must not half-load. Raises `CheckpointMismatchError` naming the
+        missing, unexpected and reshaped tensors."""
         # safetensors' load_model rejects the module's channels_last weights too; copying via load_state_dict does not
         state = load_file(model_file, device=resolve_safetensors_device(map_location))
-        missing, unexpected = model.load_state_dict(state, strict=strict)
-        log_model_loading_keys(missing, unexpected)
+        missing, unexpected, reshaped = compare_state_dict(model, {k: tuple(v.shape) for k, v in state.items()})
+        if missing or unexpected or reshaped:
+            def listed(names: list[str]) -> str:
+                return ", ".join(names[:6]) + (f", ... ({len(names) - 6} more)" if len(names) > 6 else "")
+
+            problems = [f"{len(missing)} tensors missing ({listed(missing)})" if missing else "",
+                        f"{len(unexpected)} unexpected ({listed(unexpected)})" if unexpected else "",
+                        f"{len(reshaped)} of another shape ({listed(reshaped)})" if reshaped else ""]
+            raise CheckpointMismatchError(
+                f"{model_file} does not match the vt_slac model its config.json describes (encoder "
+                f"{model.config.encoder!r}): {'; '.join(p for p in problems if p)}. The weights belong to another "
+                "encoder or size: pass the config.json saved with them.")
+        model.load_state_dict(state, strict=False)  # checked above; a tied tensor's other names share its storage
         return model
 
     # --- acting -------------------------------------------------------------------------------------------------
@@ -136,7 +167,7 @@ class VTSlacPolicy(PreTrainedPolicy):
             for history, action, obs in zip(self._histories, self._last_actions, observations):
                 history.append(action, obs)
         deterministic = not (self.training or self.config.stochastic_eval)
-        actions = np.stack([self.slac.act(history, deterministic=deterministic) for history in self._histories])
+        actions = self.slac.act_batch(self._histories, deterministic=deterministic)  # one pass for all envs
         self._last_actions = actions
         return torch.from_numpy(actions).to(batch[self.config.image_key].device)
 
@@ -227,4 +258,4 @@ class VTSlacPolicy(PreTrainedPolicy):
         self.slac.num_updates += 1
 
 
-__all__ = ["VTSlacPolicy", "to_uint8_images"]
+__all__ = ["CheckpointMismatchError", "VTSlacPolicy", "compare_state_dict", "to_uint8_images"]

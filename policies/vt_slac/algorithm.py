@@ -118,13 +118,16 @@ class ObservationHistory:
         self.actions[-1] = action
         self._put(obs)
 
-    def tensors(self, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
-        """(1, S, ...) frames and (1, S-1, A) actions."""
+    def arrays(self) -> dict[str, np.ndarray]:
+        """(S, ...) frames and (S-1, A) actions (the history's own buffers, not copies)."""
         if self.images is None:
             raise RuntimeError("ObservationHistory used before reset(obs)")
-        arrays = {C.IMAGES: self.images, C.WRENCH: self.wrench, C.WRENCH_HISTORY: self.wrench_history,
-                  C.ACTIONS: self.actions}
-        return {k: torch.from_numpy(v).unsqueeze(0).to(device) for k, v in arrays.items()}
+        return {C.IMAGES: self.images, C.WRENCH: self.wrench, C.WRENCH_HISTORY: self.wrench_history,
+                C.ACTIONS: self.actions}
+
+    def tensors(self, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+        """(1, S, ...) frames and (1, S-1, A) actions."""
+        return {k: torch.from_numpy(v).unsqueeze(0).to(device) for k, v in self.arrays().items()}
 
 
 # --- the algorithm -------------------------------------------------------------------------------------------
@@ -387,7 +390,15 @@ class SLAC(nn.Module):
     @torch.no_grad()
     def act(self, history: ObservationHistory, deterministic: bool = False) -> np.ndarray:
         """An action in [-1, 1]^A from the last S frames and S-1 actions."""
-        x = history.tensors(self.device)
+        return self.act_batch([history], deterministic)[0]
+
+    @torch.no_grad()
+    def act_batch(self, histories: list[ObservationHistory], deterministic: bool = False) -> np.ndarray:
+        """(B, A) actions, one per history (e.g. per vectorized env), from one encoder and actor pass."""
+        if not histories:
+            raise ValueError("act_batch needs at least one history")
+        per_history = [h.arrays() for h in histories]
+        x = {k: torch.from_numpy(np.stack([a[k] for a in per_history])).to(self.device) for k in per_history[0]}
         if x[C.IMAGES].shape[1] != self.config.seq_len or x[C.ACTIONS].shape[-1] != self.action_dim:
             raise ValueError(f"history holds {x[C.IMAGES].shape[1]} frames / action dim {x[C.ACTIONS].shape[-1]}, "
                              f"expected seq_len={self.config.seq_len} / {self.action_dim}")
@@ -396,4 +407,4 @@ class SLAC(nn.Module):
             action = self.actor.act(features, x[C.ACTIONS])
         else:
             action = self.actor.sample(features, x[C.ACTIONS])[0]
-        return action[0].cpu().numpy()
+        return action.cpu().numpy()

@@ -8,7 +8,7 @@ One frame per control step (20 fps), in LeRobot's layout: the observation the ac
 and what the step returned:
 
     observation.images.taskview   video (H, W, 3)   the task camera (`pixels`), encoded by LeRobot's video encoder
-    observation.state             float32 (4,)      end-effector xyz, gripper opening (`agent_pos`)
+    observation.state             float32 (10,)     end-effector xyz, gripper opening (`agent_pos`), end-of-step wrench
     observation.wrench            float32 (6,)      wrist F/T at the end of the control step
     observation.wrench_history    float32 (K, 6)    wrist F/T at every physics step of the control step
     action                        float32 (A,)
@@ -16,9 +16,11 @@ and what the step returned:
     next.done                     bool (1,)         the episode ended here (task termination or time limit)
     next.terminated               bool (1,)         ended by the task itself (not the time limit)
     next.success                  bool (1,)         info["is_success"] after the step
+    task                          string            the task's plain-language instruction (the env's `task`)
 
-The feature names and shapes come from the LeRobot env type (`vt_robosuite.lerobot_env.VTRobosuiteEnv`), so a
-dataset recorded here matches what `lerobot-eval --env.type=vt_robosuite` feeds a policy trained on it.
+The feature names, shapes and per-value `names` come from the LeRobot env type (`vt_robosuite.lerobot_env`), so a
+dataset recorded here matches what `lerobot-eval --env.type=vt_robosuite` feeds a policy trained on it (ACT or
+Diffusion as well as vt_slac: they read `observation.state`, which holds the wrench).
 """
 
 from __future__ import annotations
@@ -111,7 +113,7 @@ class PolicyActor:
             config, pretrained_path=str(path), preprocessor_overrides={"device_processor": {"device": device}}
         )
         self.env_preprocessor, self.env_postprocessor = env_config.get_env_processors()
-        self.task = env_config.task
+        self.task = env_config.task_description  # what lerobot-eval passes policies as `task`
 
     def reset(self) -> None:
         self.policy.reset()
@@ -147,13 +149,15 @@ def dataset_features(env_config) -> dict[str, dict]:
 
 def make_frame(env_config, obs: dict, action: np.ndarray, reward: float, terminated: bool, truncated: bool,
                success: bool) -> dict:
-    frame = {env_config.features_map[key]: np.asarray(obs[key]) for key in env_config.features if key in obs}
+    from vt_robosuite.lerobot_env import frame_features
+
+    frame = frame_features(obs)
     frame["action"] = np.asarray(action, dtype=np.float32)
     frame["next.reward"] = np.array([reward], dtype=np.float32)
     frame["next.done"] = np.array([terminated or truncated])
     frame["next.terminated"] = np.array([terminated])
     frame["next.success"] = np.array([success])
-    frame["task"] = env_config.task
+    frame["task"] = env_config.task_description
     return frame
 
 

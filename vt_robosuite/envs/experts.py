@@ -1,4 +1,4 @@
-"""Scripted experts: plain state-based controllers reading privileged sim state (``env.unwrapped.task``).
+"""Scripted experts: plain state-based controllers reading privileged sim state (``env.unwrapped.sim_env``).
 
 ``make_expert(env)`` returns an object with ``reset()`` (call it after each ``env.reset``) and
 ``act(obs) -> np.ndarray`` (float32, in the env's action space). ``noise`` adds Gaussian action noise (seeded by
@@ -15,7 +15,7 @@ OSC_STEP = 0.05  # m of goal motion per unit action (robosuite OSC_POSITION outp
 def _task_of(env):
     """The robosuite task behind a gym env (wrapped or not), or the task itself."""
     base = getattr(env, "unwrapped", env)
-    return getattr(base, "task", base)
+    return getattr(base, "sim_env", base)
 
 
 class _Expert:

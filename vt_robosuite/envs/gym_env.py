@@ -18,6 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, check_occlusion
+from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
 
 #: task name -> (module, robosuite class)
 TASKS: dict[str, tuple[str, str]] = {
@@ -37,7 +38,8 @@ def task_class(task: str):
 
 
 class VTRobosuiteEnv(gym.Env):
-    """One robosuite task as a gymnasium env. The robosuite env is ``self.task`` (privileged state for experts)."""
+    """One robosuite task as a gymnasium env. The robosuite env is ``self.sim_env`` (privileged state for experts);
+    ``task`` and ``task_description`` are the task's plain-language instruction (LeRobot's evaluation reads them)."""
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
@@ -47,7 +49,7 @@ class VTRobosuiteEnv(gym.Env):
         occlusion: str = DEFAULT_OCCLUSION,
         camera_size: int = 84,
         curriculum: bool = False,
-        render_mode: str | None = "rgb_array",
+        render_mode: str | None = None,
         render_size: int = 256,
         **task_kwargs,
     ):
@@ -56,13 +58,14 @@ class VTRobosuiteEnv(gym.Env):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"invalid render_mode {render_mode!r}; valid values: None, {', '.join(RENDER_MODES)}")
         self.task_name = task
+        self.task = self.task_description = TASK_DESCRIPTIONS[f"{task}-v0"]
         self.render_mode = render_mode
-        self.task = cls(
+        self.sim_env = cls(
             occlusion=occlusion, camera_size=camera_size, curriculum=curriculum, render_size=render_size, **task_kwargs
         )
         n = int(camera_size)
-        k = self.task._n_substeps
-        self.action_space = spaces.Box(-1.0, 1.0, (self.task.task_action_dim,), dtype=np.float32)
+        k = self.sim_env._n_substeps
+        self.action_space = spaces.Box(-1.0, 1.0, (self.sim_env.task_action_dim,), dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
                 "pixels": spaces.Box(0, 255, (n, n, 3), dtype=np.uint8),
@@ -72,15 +75,10 @@ class VTRobosuiteEnv(gym.Env):
             }
         )
 
-    # robosuite's task object, for code that expects the name
-    @property
-    def sim_env(self):
-        return self.task
-
     def _open_task(self, call: str):
-        if self.task is None:
+        if self.sim_env is None:
             raise RuntimeError(f"{call}() on a closed {self.task_name} env: make a new one with vt_robosuite.make")
-        return self.task
+        return self.sim_env
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         task = self._open_task("reset")
@@ -101,6 +99,6 @@ class VTRobosuiteEnv(gym.Env):
         return None
 
     def close(self):
-        if getattr(self, "task", None) is not None:
-            self.task.close()
-            self.task = None
+        if getattr(self, "sim_env", None) is not None:
+            self.sim_env.close()
+            self.sim_env = None

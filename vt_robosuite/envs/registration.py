@@ -23,6 +23,16 @@ _SPECS: dict[str, tuple[str, dict, int]] = {
 }
 ALL_IDS: tuple[str, ...] = tuple(_SPECS)
 
+#: A plain-language instruction per task: the envs' `task` / `task_description` (what LeRobot's evaluation passes
+#: language-conditioned policies) and the `task` of every frame `vt-slac record` stores, so both read the same.
+TASK_DESCRIPTIONS: dict[str, str] = {
+    "Push-v0": "Push the cube into the circular target region on the table.",
+    "DoorOpen-v0": "Hook the fingers behind the door's handle bar and pull the cabinet door open.",
+    "Pick-v0": "Grasp the cube and lift it off the table.",
+    "PegInsertion-v0": "Insert the held square peg into the square hole.",
+    "ToyReach-v0": "Move the red probe onto the green goal.",
+}
+
 
 def register_envs() -> None:
     """Register every id with gymnasium (idempotent)."""
@@ -42,6 +52,11 @@ def full_id(name: str) -> str:
             f"(optionally prefixed with '{NAMESPACE}/')"
         )
     return f"{NAMESPACE}/{short}"
+
+
+def task_description(name: str) -> str:
+    """The plain-language instruction of a task (short or full id); ValueError if unknown."""
+    return TASK_DESCRIPTIONS[full_id(name)[len(NAMESPACE) + 1 :]]
 
 
 def make(name: str, **kwargs) -> gym.Env:
