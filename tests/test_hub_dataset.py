@@ -13,7 +13,7 @@ from vt_robosuite.app import hub
 REPO = f"{USER}/vt-dooropen-expert"
 FEATURES = {
     "observation.images.agentview": {"dtype": "image", "shape": (16, 16, 3), "names": ["height", "width", "channels"]},
-    "observation.state": {"dtype": "float32", "shape": (4,), "names": None},
+    "observation.state": {"dtype": "float32", "shape": (4,), "names": ["eef_x", "eef_y", "eef_z", "gripper_opening"]},
     "observation.wrench": {"dtype": "float32", "shape": (6,), "names": None},
     "action": {"dtype": "float32", "shape": (3,), "names": None},
     "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
@@ -65,5 +65,8 @@ def test_dataset_push_and_pull(loopback_hub, tmp_path):  # noqa: F811
     assert {"robotics", "visuo-tactile", "slac", "LeRobot", "DoorOpen-v0"} <= set(card.data.tags)
     assert card.data.license == "apache-2.0" and card.data.task_categories == ["robotics"]
     assert "| Control rate | 20 fps |" in card.text and "| Episodes | 2 |" in card.text
-    assert "| `observation.wrench` | float32 | [6] |" in card.text
+    assert "| `observation.wrench` | float32 | [6] |  |" in card.text
+    assert "| `observation.state` | float32 | [4] | eef_x, eef_y, eef_z, gripper_opening |" in card.text
+    assert f"https://huggingface.co/spaces/lerobot/visualize_dataset?path={REPO}" in card.text
+    assert "| Instruction (`task`) | open the door |" in card.text
     assert command in card.text

@@ -66,6 +66,32 @@ def test_vt_slac_policy_from_the_hub_loads_and_acts(loopback_hub, tmp_path, monk
         torch.testing.assert_close(action, saved.select_action(observation(step)))
 
 
+def test_lerobot_trains_push_to_hub_uploads_our_card(loopback_hub, tmp_path):  # noqa: F811
+    """`lerobot-train --policy.push_to_hub` ends in LeRobot's `push_model_to_hub`, which asks the policy for its card:
+    vt_slac's is vt-robosuite's (install lines, the exact lerobot-eval command), not LeRobot's generic one."""
+    from huggingface_hub import ModelCard
+    from lerobot.configs.default import DatasetConfig
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot_env_vt_robosuite import VTRobosuiteEnv
+
+    policy = small_policy()
+    policy.config.repo_id = f"{USER}/door-slac"
+    cfg = TrainPipelineConfig(dataset=DatasetConfig(repo_id=f"{USER}/door-expert"), policy=policy.config,
+                              env=VTRobosuiteEnv(task="DoorOpen-v0", camera_size=32), steps=7, seed=3)
+    policy.push_model_to_hub(cfg)  # LeRobot's own code path
+
+    card = ModelCard.load(f"{USER}/door-slac")
+    assert card.data.library_name == "lerobot" and card.data.datasets == [f"{USER}/door-expert"]
+    assert "DoorOpen-v0" in card.data.tags and "encoder-concat" in card.data.tags
+    assert "pip install ./policies ./lerobot_env ." in card.text
+    assert (f"lerobot-eval --policy.path={USER}/door-slac --env.type=vt_robosuite --env.task=DoorOpen-v0 "
+            "--env.camera_size=32 --eval.n_episodes=50 --eval.batch_size=10 --policy.device=cpu") in card.text
+    assert "| Training | not reported environment steps, 7 gradient updates" in card.text and "| Seed | 3 |" in card.text
+    assert "lerobot-train --config_path=train_config.json" in card.text
+    files = set(__import__("huggingface_hub").HfApi().list_repo_files(f"{USER}/door-slac"))
+    assert {"README.md", "config.json", "model.safetensors", "train_config.json"} <= files
+
+
 @pytest.mark.slow  # a lerobot-eval child process: ~20-45 s, mostly imports
 def test_lerobot_eval_takes_a_hub_id_from_the_loopback_endpoint(loopback_hub, tmp_path, monkeypatch):  # noqa: F811
     """`lerobot-eval --policy.path=USER/NAME` in a child process that only knows HF_ENDPOINT / HF_HUB_CACHE."""

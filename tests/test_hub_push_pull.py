@@ -96,7 +96,12 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
     assert data.eval_results[0].metric_type == "success_rate"
     assert data.eval_results[0].metric_value == 0.65
     assert data.success_rate_ci95 == [0.4329, 0.8188]
+    result = data.eval_results[0]  # a complete model-index entry: the simulated task and how it was evaluated
+    assert (result.task_type, result.dataset_type, result.dataset_config) == ("robotics", "vt_robosuite", "DoorOpen-v0")
+    assert "DoorOpen-v0" in result.dataset_name and "DoorOpen-v0" in result.task_name and result.dataset_split
+    assert result.dataset_args == {"simulator": "robosuite/MuJoCo", "episodes": 20}
     text = card.text
+    assert "pip install ./policies ./lerobot_env ." in text  # how to get `vt_slac` registered
     assert "| Task | DoorOpen-v0 |" in text and "| Encoder | fusion |" in text
     assert "4,000 environment steps, 2,000 gradient updates, wall time 14 min 05 s" in text
     assert "65% (13/20 episodes), 95% interval 43% to 82%" in text

@@ -126,6 +126,19 @@ class VTSlacPolicy(PreTrainedPolicy):
         model.load_state_dict(state, strict=False)  # checked above; a tied tensor's other names share its storage
         return model
 
+    # --- the model card of `lerobot-train --policy.push_to_hub` ----------------------------------------------------
+    def generate_model_card(self, dataset_repo_id: str, model_type: str, license: str | None,
+                            tags: list[str] | None, cfg=None, dataset_meta=None):
+        """vt-robosuite's card (install lines, the exact lerobot-eval command, what trained it) instead of
+        LeRobot's generic one; LeRobot's where the vt-robosuite app that renders it is not installed."""
+        try:
+            from vt_robosuite.app.hub import lerobot_train_model_card
+        except ImportError:
+            return super().generate_model_card(dataset_repo_id, model_type, license, tags, cfg=cfg,
+                                               dataset_meta=dataset_meta)
+        return lerobot_train_model_card(self.config, dataset_repo_id, license=license, tags=tags, cfg=cfg,
+                                        dataset_meta=dataset_meta)
+
     # --- acting -------------------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Start new episodes: forget every environment's frames and actions."""

@@ -3,7 +3,7 @@
 - `resolve_pretrained_path(DIR_OR_HUB_ID)`: a local folder as is, or a Hub repo downloaded through the Hub cache
   (`snapshot_download`, so a second call and `HF_HUB_OFFLINE=1` reuse the cached copy).
 - `push_policy(...)` / `push_dataset(...)`: create the repo, upload the files and a card in one commit.
-- `collect_model_card_facts` / `render_model_card` / `render_dataset_card`: cards from the `hub_cards/` templates.
+- `collect_model_card_facts` / `render_model_card` / `render_dataset_card`: cards from the `vt_robosuite/app/hub_cards/` templates.
 - Every Hub failure a user can fix (offline, unreachable endpoint, not logged in, no permission, no such repo or
   revision) surfaces as a `HubError` subclass whose message is one paragraph saying what to do. Commands catch
   `HubError`, print it, and exit with status 1.
@@ -21,12 +21,16 @@ import shlex
 import shutil
 import tempfile
 from dataclasses import dataclass, field
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Iterator
 
-CARDS_DIR = Path(__file__).resolve().parents[2] / "hub_cards"
-MODEL_CARD_TEMPLATE = CARDS_DIR / "model_card.md"
-DATASET_CARD_TEMPLATE = CARDS_DIR / "dataset_card.md"
+# The card templates are package data (vt_robosuite/app/hub_cards/), read through importlib.resources so that a
+# wheel or any non-editable install finds them (tests/test_packaging.py builds the wheel and loads them from it).
+CARDS = resources.files("vt_robosuite.app") / "hub_cards"
+MODEL_CARD_TEMPLATE = CARDS / "model_card.md"
+DATASET_CARD_TEMPLATE = CARDS / "dataset_card.md"
 NOT_REPORTED = "not reported"
 CARD_TAGS = ("robotics", "visuo-tactile", "slac")
 DEFAULT_LICENSE = "apache-2.0"
@@ -631,23 +635,51 @@ def _duration(seconds: float | None) -> str:
     return f"{rest // 60} min {rest % 60:02d} s" if rest >= 60 else f"{rest} s"
 
 
-def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEFAULT_LICENSE,
-                      uploaded: list[str] | None = None, template: Path = MODEL_CARD_TEMPLATE):
-    """A `huggingface_hub.ModelCard` from `hub_cards/model_card.md` with the metadata the Hub indexes."""
-    from huggingface_hub import EvalResult, ModelCard, ModelCardData
+# How a reader installs what the card's commands need: the policy plugin and the env plugin (with the tasks), into
+# an environment that has LeRobot 0.6.x or gets it from these packages' pins.
+INSTALL_COMMAND = "pip install ./policies ./lerobot_env ."
+LEROBOT_EVAL_EPISODES, LEROBOT_EVAL_BATCH = 50, 10  # the card's lerobot-eval command: 50 episodes, 10 envs at once
 
-    eval_results = None
-    if facts.eval_success_rate is not None:
-        eval_results = [EvalResult(task_type="robotics", task_name="robot manipulation",
-                                   dataset_type="vt_robosuite", dataset_name=f"vt_robosuite/{facts.task or 'task'}",
-                                   metric_type="success_rate", metric_name="success rate",
-                                   metric_value=round(facts.eval_success_rate, 4))]
+
+def lerobot_eval_command(repo_id: str, task: str, image_size: int | None) -> str:
+    """The exact `lerobot-eval` command that evaluates a vt_slac checkpoint in its task (the camera size the
+    policy was trained on, parallel envs)."""
+    return (f"lerobot-eval --policy.path={repo_id} --env.type=vt_robosuite --env.task={task} "
+            + (f"--env.camera_size={image_size} " if image_size else "")
+            + f"--eval.n_episodes={LEROBOT_EVAL_EPISODES} --eval.batch_size={LEROBOT_EVAL_BATCH} --policy.device=cpu")
+
+
+def _eval_results(facts: ModelCardFacts) -> list | None:
+    """The model-index entry, complete or absent: a success rate with the simulated task it was measured in and how
+    (episodes, command). No entry when either the rate or the task is not reported."""
+    from huggingface_hub import EvalResult
+
+    if facts.eval_success_rate is None or not facts.task:
+        return None
+    protocol = {"simulator": "robosuite/MuJoCo", "episodes": facts.eval_episodes}
+    command = facts.eval_command or (f"vt-slac eval {facts.eval_flags}" if facts.eval_flags else None)
+    if command:
+        protocol["command"] = command
+    return [EvalResult(task_type="robotics", task_name=f"simulated robot manipulation: {facts.task}",
+                       dataset_type="vt_robosuite", dataset_name=f"vt_robosuite/{facts.task} (simulated rollouts)",
+                       dataset_config=facts.task, dataset_split="evaluation episodes",
+                       dataset_args={k: v for k, v in protocol.items() if v is not None},
+                       metric_type="success_rate", metric_name="success rate",
+                       metric_value=round(facts.eval_success_rate, 4))]
+
+
+def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEFAULT_LICENSE,
+                      uploaded: list[str] | None = None, template: Traversable = MODEL_CARD_TEMPLATE,
+                      tags: list[str] | tuple[str, ...] = ()):
+    """A `huggingface_hub.ModelCard` from `hub_cards/model_card.md` (package data) with the metadata the Hub indexes."""
+    from huggingface_hub import ModelCard, ModelCardData
+
     tags = list(dict.fromkeys([*CARD_TAGS, "lerobot", "vt_robosuite", *( [facts.task] if facts.task else []),
-                               *([f"encoder-{facts.encoder}"] if facts.encoder else [])]))
+                               *([f"encoder-{facts.encoder}"] if facts.encoder else []), *tags]))
     card_data = ModelCardData(
         license=license, library_name="lerobot", pipeline_tag="robotics", tags=tags,
         datasets=[facts.dataset] if facts.dataset and is_hub_repo_id(facts.dataset) else None,
-        model_name=repo_id.split("/")[-1], eval_results=eval_results,
+        model_name=repo_id.split("/")[-1], eval_results=_eval_results(facts),
     )
     if facts.eval_ci95 is not None:
         card_data.success_rate_ci95 = [round(facts.eval_ci95[0], 4), round(facts.eval_ci95[1], 4)]
@@ -676,19 +708,46 @@ def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEF
         success=success,
         curve_image=CURVE_IMAGE_IN_REPO if facts.curve_image is not None else None,
         train_command=facts.train_command,
-        resolved_config=RUN_FILE if facts.resolved_config is not None else None,
+        resolved_config=facts.resolved_config.name if facts.resolved_config is not None else None,
         eval_command=facts.eval_command or (f"vt-slac eval --policy.path {repo_id} {facts.eval_flags}"
                                             if facts.eval_flags else None),
         vt_eval_command=f"vt-slac eval --policy.path {repo_id} --task {task}",
         lerobot_format=facts.lerobot_format,
-        lerobot_eval_command=(f"lerobot-eval --policy.path={repo_id} --env.type=vt_robosuite --env.task={task} "
-                              + (f"--env.camera_size={facts.image_size} " if facts.image_size else "")
-                              + "--eval.n_episodes=20 --eval.batch_size=1"),
+        lerobot_eval_command=lerobot_eval_command(repo_id, task, facts.image_size),
+        install_command=INSTALL_COMMAND,
+        lerobot_eval_episodes=LEROBOT_EVAL_EPISODES,
+        lerobot_eval_batch=LEROBOT_EVAL_BATCH,
         license=license,
         uploaded=uploaded or [],
         sources=facts.sources,
     )
-    return ModelCard.from_template(card_data, template_str=template.read_text(), **context)
+    return ModelCard.from_template(card_data, template_str=template.read_text(encoding="utf-8"), **context)
+
+
+def lerobot_train_model_card(policy_config, dataset_repo_id: str | None, *, license: str | None = None,
+                             tags: list[str] | None = None, cfg=None, dataset_meta=None):
+    """The card `lerobot-train --policy.push_to_hub` uploads for a vt_slac policy (`VTSlacPolicy.generate_model_card`
+    calls this): the same template as `vt-slac push`, from what lerobot-train knows at the end of its run (its
+    config, which it uploads as train_config.json beside the card, and the dataset's metadata)."""
+    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+
+    task = getattr(getattr(cfg, "env", None), "task", None)
+    if task is None and dataset_meta is not None:  # an offline run: the dataset's instruction names its task
+        by_description = {description: task_id for task_id, description in TASK_DESCRIPTIONS.items()}
+        found = {by_description.get(str(t)) for t in dataset_meta.tasks.index}
+        task = found.pop() if len(found) == 1 else None
+    facts = ModelCardFacts(
+        policy_type=policy_config.type, task=task, encoder=getattr(policy_config, "encoder", None),
+        gradient_updates=getattr(cfg, "steps", None), device=policy_config.device,
+        seed=getattr(cfg, "seed", None), dataset=dataset_repo_id, image_size=getattr(policy_config, "image_size", None),
+        lerobot_format=True,
+        train_command=(f"hf download {policy_config.repo_id} {LEROBOT_TRAIN_CONFIG} --local-dir .\n"
+                       f"lerobot-train --config_path={LEROBOT_TRAIN_CONFIG}")
+        if cfg is not None and getattr(policy_config, "repo_id", None) else None,
+        resolved_config=Path(LEROBOT_TRAIN_CONFIG) if cfg is not None else None,
+    )
+    repo_id = getattr(policy_config, "repo_id", None) or f"USER/{policy_config.type}"
+    return render_model_card(facts, repo_id, license=license or DEFAULT_LICENSE, tags=tags or ())
 
 
 # --- dataset card -----------------------------------------------------------------------------------------------------
@@ -703,9 +762,19 @@ def read_dataset_info(root: Path) -> dict:
     return info
 
 
+def _dataset_tasks(root: Path) -> list[str]:
+    """The task strings of a LeRobotDataset folder (`meta/tasks.parquet`), in index order; [] if unreadable."""
+    try:
+        import pandas as pd
+
+        return [str(t) for t in pd.read_parquet(Path(root) / "meta" / "tasks.parquet").index]
+    except Exception:  # an older layout or no tasks file: the card says "not reported"
+        return []
+
+
 def render_dataset_card(root: Path, repo_id: str, *, license: str = DEFAULT_LICENSE, task: str | None = None,
                         record_command: str | None = None, tags: tuple[str, ...] = (),
-                        template: Path = DATASET_CARD_TEMPLATE):
+                        template: Traversable = DATASET_CARD_TEMPLATE):
     """A `huggingface_hub.DatasetCard` from `hub_cards/dataset_card.md` for a LeRobotDataset folder."""
     from huggingface_hub import DatasetCard, DatasetCardData
 
@@ -720,9 +789,12 @@ def render_dataset_card(root: Path, repo_id: str, *, license: str = DEFAULT_LICE
         tags=list(dict.fromkeys([*CARD_TAGS, "LeRobot", "vt_robosuite", *([task] if task else []), *tags])),
         configs=[{"config_name": "default", "data_files": "data/*/*.parquet"}],
     )
+    instruction = next(iter(_dataset_tasks(root)), None)
     context = dict(
         repo_id=repo_id,
         task=_or_not_reported(task),
+        task_id=task or "<TASK>",
+        instruction=_or_not_reported(instruction),
         fps=_or_not_reported(info.get("fps")),
         episodes=_or_not_reported(info.get("total_episodes")),
         frames=_or_not_reported(info.get("total_frames")),
@@ -732,4 +804,4 @@ def render_dataset_card(root: Path, repo_id: str, *, license: str = DEFAULT_LICE
         record_command=record_command,
         license=license,
     )
-    return DatasetCard.from_template(card_data, template_str=template.read_text(), **context)
+    return DatasetCard.from_template(card_data, template_str=template.read_text(encoding="utf-8"), **context)
