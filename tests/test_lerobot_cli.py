@@ -1,6 +1,8 @@
 """End to end on CPU, offline: `vt-slac record` writes an expert LeRobotDataset of DoorOpen-v0, `lerobot-train
 --policy.type=vt_slac` trains on it with periodic evaluation in `--env.type=vt_robosuite`, and `lerobot-eval` runs
-its last checkpoint and reports a success rate. Tiny networks (`--policy.*` flags) and short episodes keep it quick.
+its last checkpoint and reports a success rate; LeRobot's own ACT trains on the same dataset (its
+`observation.state` holds the wrench) and runs in the env type too; `lerobot-eval` runs parallel (async) envs.
+Tiny networks (`--policy.*` flags) and short episodes keep it quick.
 """
 
 import json
@@ -80,13 +82,23 @@ def test_recorded_dataset_loads_with_lerobot(expert_dataset):
     assert {k: shapes[k] for k in ("observation.images.taskview", "observation.state", "observation.wrench",
                                    "observation.wrench_history", "action", "next.reward", "next.done",
                                    "next.terminated", "next.success")} == {
-        "observation.images.taskview": (84, 84, 3), "observation.state": (4,), "observation.wrench": (6,),
+        "observation.images.taskview": (84, 84, 3), "observation.state": (10,), "observation.wrench": (6,),
         "observation.wrench_history": (25, 6), "action": (3,), "next.reward": (1,), "next.done": (1,),
         "next.terminated": (1,), "next.success": (1,)}
     assert dataset.features["observation.images.taskview"]["dtype"] == "video"
     assert dataset.meta.video_keys == ["observation.images.taskview"]
 
+    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+    from vt_robosuite.lerobot_env import STATE_NAMES, WRENCH_NAMES
+
+    assert dataset.features["observation.state"]["names"] == list(STATE_NAMES)
+    assert dataset.features["observation.wrench"]["names"] == list(WRENCH_NAMES)
+    assert dataset.features["action"]["names"] == ["delta_x", "delta_y", "delta_z"]
+    assert list(dataset.meta.tasks.index) == [TASK_DESCRIPTIONS[TASK]]  # the env's own task string
     frames = dataset.hf_dataset.with_format("numpy")
+    state, wrench = np.asarray(frames["observation.state"]), np.asarray(frames["observation.wrench"])
+    np.testing.assert_array_equal(state[:, 4:], wrench)  # the state carries the end-of-step wrench
+    assert np.abs(wrench).max() > 1.0  # real contact readings, not zeros
     episode = np.asarray(frames["episode_index"]).reshape(-1)
     done = np.asarray(frames["next.done"]).reshape(-1)
     success = np.asarray(frames["next.success"]).reshape(-1)
@@ -150,9 +162,10 @@ def test_a_vt_slac_train_checkpoint_runs_in_lerobot_eval(workdir):
 
     eval_dir = workdir / "eval_vt_slac_train"
     _run([_bin("lerobot-eval"), f"--policy.path={folder}", "--env.type=vt_robosuite", f"--env.task={TASK}",
-          "--env.camera_size=64", "--env.episode_length=5", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-          f"--output_dir={eval_dir}"], _offline_env(workdir / "home"), workdir / "lerobot-eval-vt-slac-train.log")
-    assert json.loads((eval_dir / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
+          "--env.camera_size=64", "--env.episode_length=5", "--eval.n_episodes=2", "--eval.batch_size=2",
+          "--policy.device=cpu", f"--output_dir={eval_dir}"], _offline_env(workdir / "home"),
+         workdir / "lerobot-eval-vt-slac-train.log")  # batch_size 2: LeRobot's async vector env (forkserver)
+    assert json.loads((eval_dir / "eval_info.json").read_text())["overall"]["n_episodes"] == 2
 
 
 def test_a_lerobot_train_checkpoint_runs_in_vt_slac_eval(trained, workdir, capsys):
@@ -168,3 +181,28 @@ def test_a_lerobot_train_checkpoint_runs_in_vt_slac_eval(trained, workdir, capsy
     assert main(["eval", f"--policy.path={folder}", "--task", TASK, "--episodes", "1", "--json", str(summary)]) == 0
     result = json.loads(summary.read_text())
     assert result["episodes"] == 1 and 0.0 <= result["success_rate"] <= 1.0
+
+
+# LeRobot's ACT, small: it reads observation.state (with the wrench) and the camera; no download (no ImageNet weights)
+TINY_ACT_FLAGS = [
+    "--policy.pretrained_backbone_weights=null", "--policy.dim_model=16", "--policy.n_heads=2",
+    "--policy.dim_feedforward=32", "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1",
+    "--policy.chunk_size=4", "--policy.n_action_steps=4", "--policy.use_vae=false",
+]
+
+
+def test_lerobot_act_trains_on_the_recording_and_runs_in_the_env_type(workdir, expert_dataset):
+    out, eval_dir = workdir / "train_act", workdir / "eval_act"
+    env = _offline_env(workdir / "home")
+    _run([_bin("lerobot-train"), "--policy.type=act", "--dataset.repo_id=local/expert_door",
+          f"--dataset.root={expert_dataset}", "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1",
+          "--num_workers=0", "--policy.device=cpu", "--policy.push_to_hub=false", *TINY_ACT_FLAGS,
+          f"--output_dir={out}"], env, workdir / "lerobot-train-act.log")
+    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((pretrained / "config.json").read_text())
+    assert config["type"] == "act" and config["input_features"]["observation.state"]["shape"] == [10]
+    _run([_bin("lerobot-eval"), f"--policy.path={pretrained}", "--env.type=vt_robosuite", f"--env.task={TASK}",
+          f"--env.episode_length={EPISODE_LENGTH}", "--eval.n_episodes=2", "--eval.batch_size=2",
+          "--policy.device=cpu", f"--output_dir={eval_dir}"], env, workdir / "lerobot-eval-act.log")
+    overall = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
