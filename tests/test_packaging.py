@@ -65,3 +65,13 @@ def test_the_wheel_carries_the_card_templates_and_renders_them_installed(wheels,
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert Path(report["hub"]).is_relative_to(installed), report["hub"]
     assert report["model"] and report["dataset_template"]
+
+
+def test_the_pip_install_overrides_match_the_lock():
+    """`overrides.txt` (for `uv pip install ... --overrides overrides.txt` into an existing environment) holds the
+    same override as the uv project, so both install paths resolve mink alike."""
+    import tomllib
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["uv"]["override-dependencies"]
+    lines = [line.strip() for line in (REPO / "overrides.txt").read_text().splitlines()]
+    assert [line for line in lines if line and not line.startswith("#")] == project
