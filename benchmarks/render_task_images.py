@@ -24,7 +24,7 @@ SNAP_STEP = {"Push-v0": 45, "DoorOpen-v0": 34, "Pick-v0": 30, "PegInsertion-v0":
 
 
 def render_task(task_id: str, seed: int = 0) -> np.ndarray:
-    env = vt_robosuite.make(task_id)
+    env = vt_robosuite.make(task_id, render_mode="rgb_array")
     try:
         expert = make_expert(env)
         obs, _ = env.reset(seed=seed)
