@@ -94,9 +94,8 @@ class VTRobosuiteEnv(gym.Env):
         return dict(obs), float(reward), bool(done), False, info
 
     def render(self):
-        if self.render_mode == "rgb_array":
-            return self._open_task("render").render_frame()
-        return None
+        task = self._open_task("render")  # a closed env says so whatever the render mode
+        return task.render_frame() if self.render_mode == "rgb_array" else None
 
     def close(self):
         if getattr(self, "sim_env", None) is not None:
