@@ -656,7 +656,10 @@ def _eval_results(facts: ModelCardFacts) -> list | None:
 
     if facts.eval_success_rate is None or not facts.task:
         return None
-    protocol = {"simulator": "robosuite/MuJoCo", "episodes": facts.eval_episodes}
+    from vt_robosuite import TASK_IDS
+
+    simulator = "robosuite/MuJoCo" if facts.task in TASK_IDS else "numpy (the ToyReach toy task)"
+    protocol = {"simulator": simulator, "episodes": facts.eval_episodes}
     command = facts.eval_command or (f"vt-slac eval {facts.eval_flags}" if facts.eval_flags else None)
     if command:
         protocol["command"] = command
