@@ -4,7 +4,7 @@
                  --repo-id USER/vt-slac-dooropen-fusion [--private] [--revision BRANCH] [--dataset USER/NAME]
 
 Uploads config.json, model.safetensors, the processors and train_config.json when present, the learning curve,
-and a README.md model card rendered from hub_cards/model_card.md (see docs/hub.md for what the card reads).
+and a README.md model card rendered from vt_robosuite/app/hub_cards/model_card.md (see docs/hub.md for what the card reads).
 """
 
 from __future__ import annotations
