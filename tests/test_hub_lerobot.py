@@ -83,7 +83,7 @@ def test_lerobot_trains_push_to_hub_uploads_our_card(loopback_hub, tmp_path):  #
     card = ModelCard.load(f"{USER}/door-slac")
     assert card.data.library_name == "lerobot" and card.data.datasets == [f"{USER}/door-expert"]
     assert "DoorOpen-v0" in card.data.tags and "encoder-concat" in card.data.tags
-    assert "pip install ./policies ./lerobot_env ." in card.text
+    assert "uv pip install ./policies ./lerobot_env . --overrides overrides.txt" in card.text
     assert (f"lerobot-eval --policy.path={USER}/door-slac --env.type=vt_robosuite --env.task=DoorOpen-v0 "
             "--env.camera_size=32 --eval.n_episodes=50 --eval.batch_size=10 --policy.device=cpu") in card.text
     assert "| Training | not reported environment steps, 7 gradient updates" in card.text and "| Seed | 3 |" in card.text

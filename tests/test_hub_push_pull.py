@@ -101,7 +101,7 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
     assert "DoorOpen-v0" in result.dataset_name and "DoorOpen-v0" in result.task_name and result.dataset_split
     assert result.dataset_args == {"simulator": "robosuite/MuJoCo", "episodes": 20}
     text = card.text
-    assert "pip install ./policies ./lerobot_env ." in text  # how to get `vt_slac` registered
+    assert "uv pip install ./policies ./lerobot_env . --overrides overrides.txt" in text  # how to get `vt_slac` registered
     assert "| Task | DoorOpen-v0 |" in text and "| Encoder | fusion |" in text
     assert "4,000 environment steps, 2,000 gradient updates, wall time 14 min 05 s" in text
     assert "65% (13/20 episodes), 95% interval 43% to 82%" in text

@@ -636,8 +636,9 @@ def _duration(seconds: float | None) -> str:
 
 
 # How a reader installs what the card's commands need: the policy plugin and the env plugin (with the tasks), into
-# an environment that has LeRobot 0.6.x or gets it from these packages' pins.
-INSTALL_COMMAND = "pip install ./policies ./lerobot_env ."
+# an environment that has LeRobot 0.6.x or gets it from these packages' pins. uv, not plain pip: robosuite 1.5.2 pins
+# mink==0.0.5 (numpy<2) against LeRobot's numpy>=2, and only uv can override a dependency's pin (overrides.txt).
+INSTALL_COMMAND = "pip install uv && uv pip install ./policies ./lerobot_env . --overrides overrides.txt"
 LEROBOT_EVAL_EPISODES, LEROBOT_EVAL_BATCH = 50, 10  # the card's lerobot-eval command: 50 episodes, 10 envs at once
 
 
