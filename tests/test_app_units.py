@@ -194,10 +194,29 @@ def test_run_curve_and_comparison_figures(tmp_path):
     plot_comparison({"ToyReach-v0": {"fusion": runs, "concat": runs[:1]}}, tmp_path / "cmp.png")
     for figure in ("curve.png", "cmp.png"):
         assert (tmp_path / figure).read_bytes()[:4] == b"\x89PNG"
-    table = markdown_table([{"task": "T", "encoder": "fusion", "seeds": 2, "finished": 2, "env_steps": 200,
-                             "steps_to_50pct": 200.0, "steps_to_80pct": None, "final_success_mean": 0.7,
-                             "final_success_std": 0.3, "wall_s_per_1k_steps": 12.5, "parameters": 1_500_000}])
-    assert "| T | fusion | 2 (2) | 200 | 200 | not reached | 0.70 ± 0.30 | 12.5 | 1.50 M |" in table
+
+
+def test_comparison_table_on_synthetic_curves():
+    """Steps to 50% / 80% per seed (mean ± std, how many reached), the pooled 95% interval and the paper's score."""
+    from vt_robosuite.app.compare import Cell, markdown_table, pooled_final_success, steps_to_over_seeds, table_rows
+    from vt_robosuite.app.stats import wilson_interval
+
+    steps = np.array([1000, 2000, 3000, 4000])
+    curves = [(steps, np.array([0.0, 0.5, 0.8, 0.9])), (steps, np.array([0.1, 0.3, 0.6, 0.7])),
+              (steps, np.array([0.0, 0.0, 0.2, 0.4]))]
+    assert steps_to_over_seeds(0.5, curves) == {"mean": 2500.0, "std": 500.0, "reached": 2, "seeds": 3}
+    assert steps_to_over_seeds(0.8, curves) == {"mean": 3000.0, "std": 0.0, "reached": 1, "seeds": 3}
+    assert steps_to_over_seeds(0.95, curves)["reached"] == 0
+    rate, low, high = pooled_final_success([(0.9, 10), (0.7, 10), (0.4, 10)])
+    assert rate == 20 / 30 and (low, high) == wilson_interval(20, 30)
+    results = {Cell("T", "fusion", seed): {"steps": s, "success": v, "final_episodes": 10, "wall_per_1k": 12.5,
+                                           "params": 1_500_000, "finished": True}
+               for seed, (s, v) in enumerate(curves)}
+    (row,) = table_rows(results, ["T"], ["fusion"])
+    assert row["final_score"] == pytest.approx(25 * (0.9 + 0.7 + 0.4) / 3)
+    table = markdown_table([row])
+    assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | 0.67 ± 0.21 | "
+            f"[{low:.2f}, {high:.2f}] | 16.7 | 12.5 | 1.50 M |") in table
 
 
 def test_video_draws_the_wrench_beside_the_image(tmp_path):

@@ -1,6 +1,7 @@
 """`vt-slac compare`: a task x encoder x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
-mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success, final success, wall-clock per
-1k env steps, parameters.
+mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success (each seed's first evaluation at
+or above it: mean ± std over seeds, and how many seeds got there), final success with its 95% interval, the
+paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
 
 The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
 so the same command can be rerun after an interruption or with more --steps.
@@ -168,20 +169,44 @@ def collect(out: Path, cells: list[Cell]) -> dict:
             continue
         steps = np.array([float(r["env_steps"]) for r in rows])
         success = np.array([float(r["eval_success_rate"]) for r in rows])
+        episodes = int(float(rows[-1].get("eval_episodes") or 0))
         wall = float(rows[-1]["wall_time_s"])
         summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
-        results[cell] = {"steps": steps, "success": success, "wall_per_1k": 1000 * wall / max(1.0, steps[-1]),
+        results[cell] = {"steps": steps, "success": success, "final_episodes": episodes,
+                         "wall_per_1k": 1000 * wall / max(1.0, steps[-1]),
                          "params": summary.get("parameters"), "finished": bool(summary)}
     return results
 
 
 def steps_to(threshold: float, grid: np.ndarray, mean: np.ndarray) -> float | None:
+    """The first evaluation step at which ``mean`` (one seed's curve, or the seed mean) reaches ``threshold``."""
     hit = np.nonzero(mean >= threshold)[0]
     return float(grid[hit[0]]) if hit.size else None
 
 
+def steps_to_over_seeds(threshold: float, curves: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """Each seed's steps to ``threshold``: mean and std over the seeds that reached it, and how many did."""
+    hits = [h for h in (steps_to(threshold, steps, success) for steps, success in curves) if h is not None]
+    return {"mean": float(np.mean(hits)) if hits else None, "std": float(np.std(hits)) if hits else None,
+            "reached": len(hits), "seeds": len(curves)}
+
+
+def pooled_final_success(finals: list[tuple[float, int]]) -> tuple[float, float, float]:
+    """Final success over all seeds' last evaluations pooled as one binomial sample: rate and 95% Wilson interval.
+    ``finals``: (success rate, episodes) per seed."""
+    from vt_robosuite.app.stats import wilson_interval
+
+    successes = sum(round(rate * episodes) for rate, episodes in finals)
+    trials = sum(episodes for _, episodes in finals)
+    if trials == 0:
+        return float("nan"), float("nan"), float("nan")
+    low, high = wilson_interval(successes, trials)
+    return successes / trials, low, high
+
+
 def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dict]:
     from vt_robosuite.app.plots import align_seeds
+    from vt_robosuite.app.rollout import SCORE_PER_SUCCESS
 
     rows = []
     for task in tasks:
@@ -189,14 +214,20 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dic
             cells = [c for c in results if c.task == task and c.encoder == encoder]
             if not cells:
                 continue
-            grid, values = align_seeds([(results[c]["steps"], results[c]["success"]) for c in cells])
-            mean = values.mean(0)
+            curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
+            grid, _ = align_seeds(curves)
             finals = np.array([results[c]["success"][-1] for c in cells])
+            pooled, low, high = pooled_final_success([(results[c]["success"][-1], results[c]["final_episodes"])
+                                                      for c in cells])
             row = {"task": task, "encoder": encoder, "seeds": len(cells),
                    "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
             for threshold in THRESHOLDS:
-                row[f"steps_to_{int(threshold * 100)}pct"] = steps_to(threshold, grid, mean)
+                hit = steps_to_over_seeds(threshold, curves)
+                key = f"steps_to_{int(threshold * 100)}pct"
+                row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"]})
             row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
+                       final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
+                       final_score=SCORE_PER_SUCCESS * float(finals.mean()),
                        wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
                        parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
             rows.append(row)
@@ -222,16 +253,25 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
 
 
 def markdown_table(rows: list[dict]) -> str:
-    def steps(value):
-        return "not reached" if value is None else f"{value:,.0f}"
+    def steps(row, key):
+        if not row[f"{key}_reached"]:
+            return "not reached"
+        return f"{row[f'{key}_mean']:,.0f} ± {row[f'{key}_std']:,.0f} ({row[f'{key}_reached']}/{row['seeds']})"
+
+    def interval(row):
+        low, high = row["final_success_ci_low"], row["final_success_ci_high"]
+        return "?" if np.isnan(low) else f"[{low:.2f}, {high:.2f}]"
 
     lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | final success "
-             "(mean ± std) | wall-clock s / 1k env steps | parameters |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "(mean ± std) | 95% interval | score (25 x success) | wall-clock s / 1k env steps | parameters |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
         lines.append(f"| {r['task']} | {r['encoder']} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
-                     f"{steps(r['steps_to_50pct'])} | {steps(r['steps_to_80pct'])} | "
-                     f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | "
-                     f"{r['wall_s_per_1k_steps']:.1f} | {params} |")
-    return "\n".join(lines) + "\n\nSteps to X% are read off the seed-mean curve (evaluation points, deterministic actor).\n"
+                     f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | "
+                     f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
+                     f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
+    return "\n".join(lines) + (
+        "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
+        "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
+        "evaluation episodes. Score: the seed paper's metric, 25 x the mean final success rate.\n")
