@@ -25,8 +25,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import platform
+import os
 import resource
+import shlex
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -42,6 +46,50 @@ from vt_slac.synthetic import random_replay  # noqa: E402
 # actor-critic batch, seconds (issue 3). VTT has no measured figure for its fused encoder; fusion is new.
 REFERENCE_S = {"concat": (0.79, 0.59), "poe": (1.00, 0.68), "vtt": (5.0, 15.6)}
 TARGET_S = {"fusion": 0.35, "concat": 0.35, "vtt": 5.0}
+
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def machine() -> str:
+    """The CPU model (what the figures depend on most), as /proc/cpuinfo names it, and the core count."""
+    try:
+        names = [line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                 if line.startswith("model name")]
+    except OSError:
+        names = []
+    return f"{names[0] if names else platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+
+
+def commit() -> str:
+    """The checked-out commit, with ``-dirty`` when the working tree differs from it."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
+
+
+def command_line() -> str:
+    """How this process was started, as a repo command (the script path relative to the repository)."""
+    root = Path(__file__).resolve().parents[1]
+    script = Path(sys.argv[0]).resolve()
+    script_name = script.relative_to(root).as_posix() if script.is_relative_to(root) else sys.argv[0]
+    return "uv run python " + shlex.join([script_name, *sys.argv[1:]])
+
+
+def append_result(path: Path, results: dict, threads: int) -> None:
+    """Append one JSON line (commit, machine, torch version, threads, the command and ``results``) to ``path``."""
+    record = {"commit": commit(), "machine": machine(), "torch": torch.__version__, "threads": threads,
+              "command": command_line(), "results": results}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+    print(f"appended to {path}")
 
 
 def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
@@ -137,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="after --warmup, keep warming up (to this many updates per path) while an update still "
                              "page-faults new heap in: VTT's heap keeps growing for ~6 updates, and on this VM each "
                              "fault costs ~30 us of system time")
+    parser.add_argument("--results", type=Path, default=RESULTS / "slac_update.jsonl",
+                        help="the JSON-lines file this run's result is appended to (with commit, machine, torch)")
     parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
@@ -208,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
         if args.profile:
             print_profile(fast, replay, args.profile)
+    append_result(args.results, results, args.threads)
     print(json.dumps(results))
     return 0
 
