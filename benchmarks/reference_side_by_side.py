@@ -1,7 +1,7 @@
 """Our full SLAC update against the reference implementation's learning step, side by side in one process, CPU.
 
-The reference is the VTT authors' SLAC code (github.com/yich7045/Visuo-Tactile-Transformers-for-Manipulation, fp32),
-whose timings issue 3 quotes. This repository does not include it: clone it anywhere and pass the path.
+The reference is the VTT authors' SLAC code (github.com/yich7045/Visuo-Tactile-Transformers-for-Manipulation, fp32).
+This repository does not include it: put a checkout anywhere and pass the path.
 
     git clone https://github.com/yich7045/Visuo-Tactile-Transformers-for-Manipulation /tmp/vtt-reference
     uv run python benchmarks/reference_side_by_side.py --reference /tmp/vtt-reference
@@ -11,14 +11,16 @@ For each encoder the reference has (concat, poe, vtt), on synthetic data at the 
 model batch 32, actor-critic batch 256, 2 threads), the two alternate step by step so that both see the same load:
 - the reference's learning step as its trainer runs it every environment step (``push_insert_trainer.py``):
   ``update_latent``, ``update_sac`` and ``update_latent_align``, each sampling its own batch from the reference's
-  replay; besides, untimed in the step, the two parts issue 3 quotes: the model update (``update_latent``) and the
-  encoding of a 256-window actor-critic batch (``latent.encoder`` under ``no_grad``);
+  replay; besides, untimed in the step, two of its parts on their own: the model update (``update_latent``) and
+  the encoding of a 256-window actor-critic batch (``latent.encoder`` under ``no_grad``);
 - ours: one ``SLAC.update`` (model step with the alignment negatives, then the actor-critic step), the default
-  config, or with ``--set`` overrides.
-Each figure is a median over the repeats; ``ratio`` = reference step / ours. The last line is one JSON object.
-Both run under ``reuse_freed_memory`` (vt_slac/cpu_memory.py), which is process-wide and turned on by the first SLAC
-built; it speeds the reference up too, so the ratio is if anything conservative. Our decoder is narrower than the
-reference's (docs/policies.md); ``--set "decoder_channels=(256,128,64,32)"`` times ours with the reference's widths.
+  config and precision, or with ``--set`` overrides (SlacConfig fields, or ``precision=fp32``).
+Each figure is a median over the repeats; ``ratio`` = reference step / ours. The last line is one JSON object, also
+appended with commit, machine, torch version and command to ``results/reference_side_by_side.jsonl``
+(``--results``). The process starts as the app does, with ``reuse_freed_memory()`` (vt_slac/cpu_memory.py), which
+is process-wide; it speeds the reference up too, so the ratio is if anything conservative. Our decoder is narrower
+than the reference's (docs/policies.md); ``--set "decoder_channels=(256,128,64,32)"`` times ours with the
+reference's widths.
 """
 
 from __future__ import annotations
@@ -35,8 +37,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slac_update import faults_mib, minor_faults, parse_overrides, warm_up  # noqa: E402
+from slac_update import (  # noqa: E402
+    RESULTS, append_result, faults_mib, minor_faults, parse_overrides, run_context, split_precision, warm_up)
 from vt_slac import SLAC, SlacConfig  # noqa: E402
+from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
 REFERENCE_ENCODERS = {"concat": "Concatenation", "poe": "POE", "vtt": "VTT"}  # our name -> the reference's
@@ -84,8 +88,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="untimed steps of each first (ours keeps warming up, as in slac_update.py, while an "
                              "update still page-faults new heap in, up to --max-warmup)")
     parser.add_argument("--max-warmup", type=int, default=12)
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="SlacConfig overrides for ours")
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="SlacConfig overrides (or precision=fp32) for ours")
+    parser.add_argument("--results", type=Path, default=RESULTS / "reference_side_by_side.jsonl",
+                        help="the JSON-lines file this run's result is appended to (with commit, machine, torch)")
     args = parser.parse_args(argv)
+    context = run_context()
     if not (args.reference / REFERENCE_MODULE).is_file():
         parser.error(f"--reference {args.reference}: no {REFERENCE_MODULE} there; expected a checkout of the "
                      f"reference code: {CLONE}")
@@ -94,8 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--encoders {unknown}: the reference has only {', '.join(REFERENCE_ENCODERS)}")
     sys.path.insert(0, str(args.reference.resolve()))
+    reuse_freed_memory()
     torch.set_num_threads(args.threads)
-    overrides = parse_overrides(args.set)
+    precision, overrides = split_precision(parse_overrides(args.set))
     writer = NoWriter()
     action_dim, history_len = 3, 25
     print(f"torch {torch.__version__}, {args.threads} threads; reference at {args.reference}")
@@ -106,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         torch.manual_seed(0)
         algo = reference_algorithm(REFERENCE_ENCODERS[name])
         cfg = SlacConfig(encoder=name, **overrides)
-        ours = SLAC(cfg, action_dim, history_len)
+        ours = SLAC(cfg, action_dim, history_len, precision=precision)
         replay = random_replay(cfg, action_dim, history_len, episodes=4, steps=60)
         parts = {"model": algo.update_latent, "sac": algo.update_sac, "align": algo.update_latent_align}
         for _ in range(args.warmup):
@@ -141,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{row['ref_align_s']:>10.3f} {row['ref_step_s']:>9.3f} {row['ours_s']:>8.3f} {row['ratio']:>7.2f}",
               flush=True)
         del algo, ours, parts  # the next encoder's pair starts from a freed heap
+    append_result(args.results, context, results, args.threads)
     print(json.dumps(results))
     return 0
 

@@ -1,24 +1,21 @@
-"""Milliseconds of the pieces of a SLAC update that docs/policies.md ("Speed") quotes, old way vs new way, CPU.
+"""Milliseconds of the pieces of a SLAC update that the "what makes it fast" table quotes, two ways each, CPU.
 
 - image NLL, forward + backward, on a model batch of decoded frames (32 x 9 x 3 x 84 x 84): the elementwise Gaussian
   NLL summed vs ``fixed_std_gaussian_nll_sum`` (one fused squared-error reduction);
 - one Adam step over the encoder + latent model parameters (the model optimizer): per-tensor loop vs fused;
 - the image decoder, forward + backward, on the 288 latents of a model batch (default ``decoder_channels``): fp32
-  (the default) vs bf16 autocast (``bf16_decoder``), each with the transposed convs' biases inside oneDNN's conv
-  and added after it (``decoder_bias_after_conv``, the default);
+  (what SLAC runs) vs bf16 autocast;
 - a bf16 elementwise op on a VTT-MLP-sized activation (576 frames x 40 tokens x 1536) into a freshly allocated
   tensor, with glibc's default thresholds vs ``reuse_freed_memory`` (vt_slac/cpu_memory.py);
-- a bf16 linear layer at VTT's first MLP shape (576 frames x 40 tokens, 384 -> 1536), forward: ``addmm`` (the
-  bias folded into the matmul, what ``F.linear`` runs) vs ``mm`` and an in-place bias add (``vtt_matmul_rewrites``);
 - VTT's self-attention (576 frames, 8 heads, 40 tokens, head dim 48, bf16): ``scaled_dot_product_attention``'s
-  flash and math backends vs ``explicit_attention`` (the same formula written out, the CPU default), forward +
-  backward and forward only.
+  flash and math backends vs ``explicit_attention`` (the same formula written out, what VTT runs on CPU),
+  forward + backward and forward only.
 
-Everything but the allocator pair runs with ``reuse_freed_memory`` on, as training does.
+Everything but the allocator pair runs with ``reuse_freed_memory`` on, as training does. The two ways of each pair
+alternate and each figure is the median, so a pair sees the same machine load. The result (the last line printed)
+is appended with commit, machine, torch version and command to ``results/slac_kernels.jsonl`` (``--results``).
 
-The two ways of each pair alternate and each figure is the median, so a pair sees the same machine load.
-
-    uv run python benchmarks/slac_kernels.py                  # 2 threads, as slac_update.py (the docs quote this)
+    uv run python benchmarks/slac_kernels.py                  # 2 threads, as slac_update.py
     uv run python benchmarks/slac_kernels.py --threads 1
 """
 
@@ -30,7 +27,6 @@ import math
 import statistics
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -38,10 +34,12 @@ import torch.nn.functional as F
 from torch.nn.attention import SDPBackend, sdpa_kernel
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from slac_update import RESULTS, append_result, run_context  # noqa: E402
 from vt_slac import SLAC, SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.encoders.vtt import explicit_attention  # noqa: E402
-from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
+from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
 
 
 def alternate(fns: dict, repeats: int, setup: dict | None = None) -> dict[str, float]:
@@ -66,7 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--results", type=Path, default=RESULTS / "slac_kernels.jsonl",
+                        help="the JSON-lines file this run's result is appended to (with commit, machine, torch)")
     args = parser.parse_args(argv)
+    context = run_context()
     torch.set_num_threads(args.threads)
     reuse_freed_memory()
     config = SlacConfig()
@@ -95,19 +96,15 @@ def main(argv: list[str] | None = None) -> int:
     results["model_adam_step_ms"] = alternate({name: opt.step for name, opt in adams.items()}, args.repeats)
 
     z = torch.randn(b, t, config.z1_dim + config.z2_dim)
-    decoders = {"bias_after": slac.latent.decoder,
-                "bias_in_conv": LatentModel(replace(config, decoder_bias_after_conv=False), action_dim=3).decoder}
 
-    def decode(bf16: bool, decoder: torch.nn.Module):
+    def decode(bf16: bool):
         def run():
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                image = decoder(z)
+                image = slac.latent.decoder(z)
             image.float().sum().backward()
         return run
 
-    results["decoder_fwd_bwd_ms"] = alternate({
-        f"{precision}_{bias}": decode(precision == "bf16", decoder)
-        for precision in ("fp32", "bf16") for bias, decoder in decoders.items()}, args.repeats)
+    results["decoder_fwd_bwd_ms"] = alternate({"fp32": decode(False), "bf16": decode(True)}, args.repeats)
 
     frames, tokens, width, heads = 2 * b * t, 40, config.vtt_width, config.vtt_heads
     activation = torch.randn(frames * tokens, 4 * width, dtype=torch.bfloat16)
@@ -119,12 +116,6 @@ def main(argv: list[str] | None = None) -> int:
         setup={"glibc_default": lambda: reuse_freed_memory(False),
                "reuse_freed_memory": lambda: (reuse_freed_memory(), activation + 1)})
     reuse_freed_memory()
-
-    x = torch.randn(frames * tokens, width, dtype=torch.bfloat16)
-    weight, bias = torch.randn(4 * width, width, dtype=torch.bfloat16), torch.randn(4 * width, dtype=torch.bfloat16)
-    results["vtt_linear_fwd_ms"] = alternate({"addmm": lambda: F.linear(x, weight, bias),
-                                              "mm_then_bias": lambda: torch.mm(x, weight.t()).add_(bias)},
-                                             args.repeats)
 
     # leaf tensors made once: each call times attention (and its backward) only
     q, k, v = (torch.randn(frames, heads, tokens, width // heads, dtype=torch.bfloat16, requires_grad=True)
@@ -151,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
 
     for name, row in results.items():
         print(f"{name:24} " + "  ".join(f"{k} {v:.2f}" for k, v in row.items()))
-    print(json.dumps({"threads": args.threads, "pixels": math.prod(images.shape), **results}))
+    results = {"pixels": math.prod(images.shape), **results}
+    append_result(args.results, context, results, args.threads)
+    print(json.dumps({"threads": args.threads, **results}))
     return 0
 
 

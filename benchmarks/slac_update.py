@@ -1,24 +1,26 @@
 """Seconds per full SLAC update (model + alignment + contact + critic + actor + alpha + Polyak) per encoder, CPU.
 
-Runs the default config (the speed switches on) and the plain fp32 path side by side in one process, with
-parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and a
-floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (11520x384 @ 384x1536,
-into a preallocated output; measured first): what the same math would cost if every op ran as fast as that
-matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The last line is one JSON object
+Runs the default (bf16 encoder, the actor-critic windows cut from the model batch's sequences) and the plain path
+(fp32, the original SLAC's independent windows: ``SlacConfig.original_sampling``) side by side in one process,
+with parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and
+a floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (11520x384 @
+384x1536, into a preallocated output; measured first): what the same math would cost if every op ran as fast as
+that matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The result, one JSON object
 ``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...,
-"update_gflop": ..., "floor_s": ...}, ...}``.
+"update_gflop": ..., "floor_s": ...}, ...}``, is the last line printed and is appended, with the commit, the
+machine, the torch version and the command, to ``results/slac_update.jsonl`` (``--results``).
 
     uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
     uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
-    uv run python benchmarks/slac_update.py --encoders vtt --against vtt_explicit_attention_on_cpu=False  # A/B
+    uv run python benchmarks/slac_update.py --encoders concat --against precision=fp32     # an A/B of one item
     uv run python benchmarks/slac_update.py --encoders concat --no-plain --profile 15   # where the time goes
 
+``--set`` and ``--against`` take SlacConfig fields and ``precision`` (the SLAC's, "bf16" or "fp32").
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
 Each path warms up until its heap stops growing (``warmup_updates``); ``timed_fault_mib`` is the heap still paged
-in during the timed updates (each fault costs ~30 us of system time on this project's VM).
-glibc's malloc thresholds are process-wide, so both paths run with ``reuse_freed_memory`` (vt_slac/cpu_memory.py,
-turned on by the first SLAC built); ``--set reuse_freed_memory=False`` runs a process with glibc's defaults.
+in during the timed updates. The process starts as the app does, with ``reuse_freed_memory()``
+(vt_slac/cpu_memory.py); ``--glibc-malloc`` leaves glibc's defaults (``benchmarks/allocator_ab.py``).
 """
 
 from __future__ import annotations
@@ -40,13 +42,8 @@ from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
+from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
-
-# The VTT authors' SLAC code (fp32, same sizes) on the issue's machine: model update + encoding the 256-window
-# actor-critic batch, seconds (issue 3). VTT has no measured figure for its fused encoder; fusion is new.
-REFERENCE_S = {"concat": (0.79, 0.59), "poe": (1.00, 0.68), "vtt": (5.0, 15.6)}
-TARGET_S = {"fusion": 0.35, "concat": 0.35, "vtt": 5.0}
-
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
@@ -82,10 +79,17 @@ def command_line() -> str:
     return "uv run python " + shlex.join([script_name, *sys.argv[1:]])
 
 
-def append_result(path: Path, results: dict, threads: int) -> None:
-    """Append one JSON line (commit, machine, torch version, threads, the command and ``results``) to ``path``."""
-    record = {"commit": commit(), "machine": machine(), "torch": torch.__version__, "threads": threads,
-              "command": command_line(), "results": results}
+def run_context() -> dict:
+    """What a result depends on besides the code's inputs, taken when the run starts: the commit, the machine,
+    the torch version, the command, and the 1-minute load average (the machine may be shared)."""
+    return {"commit": commit(), "machine": machine(), "torch": torch.__version__, "command": command_line(),
+            "load_average_at_start": round(os.getloadavg()[0], 2)}
+
+
+def append_result(path: Path, context: dict, results: dict, threads: int) -> None:
+    """Append one JSON line (``run_context()`` from the start of the run, the threads, the load average now and
+    ``results``) to ``path``."""
+    record = {**context, "threads": threads, "load_average_at_end": round(os.getloadavg()[0], 2), "results": results}
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a") as f:
         f.write(json.dumps(record) + "\n")
@@ -116,7 +120,7 @@ def bf16_matmul_gflops(m: int = 11520, k: int = 384, n: int = 1536) -> float:
     on a shared machine the fastest call is the least disturbed one."""
     a, b = torch.randn(m, k, dtype=torch.bfloat16), torch.randn(k, n, dtype=torch.bfloat16)
     # into one preallocated output: a fresh one per call would time the kernel's page faults too (glibc mmaps
-    # blocks this large unless reuse_freed_memory is on, and this runs before any SLAC is built)
+    # blocks this large unless reuse_freed_memory is on)
     out = torch.empty(m, n, dtype=torch.bfloat16)
     for _ in range(3):
         torch.matmul(a, b, out=out)
@@ -174,6 +178,12 @@ def parse_overrides(items: list[str]) -> dict:
     return overrides
 
 
+def split_precision(overrides: dict, default: str = "bf16") -> tuple[str, dict]:
+    """``precision`` (a SLAC argument) apart from the SlacConfig fields."""
+    rest = dict(overrides)
+    return rest.pop("precision", default), rest
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--encoders", default=",".join(ENCODERS))
@@ -187,18 +197,25 @@ def main(argv: list[str] | None = None) -> int:
                              "fault costs ~30 us of system time")
     parser.add_argument("--results", type=Path, default=RESULTS / "slac_update.jsonl",
                         help="the JSON-lines file this run's result is appended to (with commit, machine, torch)")
-    parser.add_argument("--no-plain", action="store_true", help="skip the plain fp32 path")
+    parser.add_argument("--no-plain", action="store_true", help="skip the plain path")
+    parser.add_argument("--glibc-malloc", action="store_true",
+                        help="leave glibc's malloc thresholds as they are (no reuse_freed_memory at start-up)")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="SlacConfig overrides for the fast path, e.g. decoder_channels='(64,32,16,8)'")
+                        help="SlacConfig overrides (or precision=fp32) for both paths, e.g. "
+                             "decoder_channels='(64,32,16,8)'")
     parser.add_argument("--profile", type=int, default=0, metavar="N",
                         help="after timing, profile one fast update (torch.profiler) and print its N costliest ops "
                              "by self CPU time, and how many aten ops it ran")
     parser.add_argument("--against", nargs="*", default=None, metavar="FIELD=VALUE",
                         help="instead of the plain path, alternate with the fast path plus these overrides (an A/B "
-                             "of one switch under the same load), e.g. --against bf16_autocast=False")
+                             "of one item under the same load), e.g. --against precision=fp32")
     args = parser.parse_args(argv)
+    context = run_context()
+    if not args.glibc_malloc:
+        reuse_freed_memory()
     torch.set_num_threads(args.threads)
-    overrides, against = parse_overrides(args.set), parse_overrides(args.against or [])
+    precision, overrides = split_precision(parse_overrides(args.set))
+    against_precision, against = split_precision(parse_overrides(args.against or []), precision)
     action_dim, history_len = 3, 25
     results = {}
     peak = bf16_matmul_gflops()
@@ -207,17 +224,17 @@ def main(argv: list[str] | None = None) -> int:
           f"bf16 matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that rate), "
           f"{square:.0f} GFLOP/s at 4096^3")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
-              f"{'cpu s':>7} {'plain s' if args.against is None else 'B s':>8} {'speedup':>8} {'ref s':>8} "
-              f"{'vs ref':>7} {'target':>7}")
+              f"{'cpu s':>7} {'plain s' if args.against is None else 'B s':>8} {'speedup':>8}")
     print(header)
     for name in args.encoders.split(","):
         torch.manual_seed(0)
         fast_cfg = SlacConfig(encoder=name, **overrides)
+        paths = {"fast": (fast_cfg, precision)}
         if args.against is not None:
-            paths = {"fast": fast_cfg, "against": SlacConfig(encoder=name, **{**overrides, **against})}
-        else:
-            paths = {"fast": fast_cfg} if args.no_plain else {"fast": fast_cfg, "plain": fast_cfg.plain()}
-        slacs = {k: SLAC(cfg, action_dim, history_len) for k, cfg in paths.items()}
+            paths["against"] = (SlacConfig(encoder=name, **{**overrides, **against}), against_precision)
+        elif not args.no_plain:
+            paths["plain"] = (fast_cfg.original_sampling(), "fp32")
+        slacs = {k: SLAC(cfg, action_dim, history_len, precision=p) for k, (cfg, p) in paths.items()}
         replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
         warmups = {key: warm_up(slac, replay, args.warmup, args.max_warmup) for key, slac in slacs.items()}
         wall = {k: [] for k in slacs}
@@ -248,17 +265,14 @@ def main(argv: list[str] | None = None) -> int:
         if other:
             row[f"{other}_update_s"] = round(statistics.median(wall[other]), 4)
             row["speedup"] = round(row[f"{other}_update_s"] / row["update_s"], 2)
-        ref = sum(REFERENCE_S[name]) if name in REFERENCE_S else None
         results[name] = row
         print(f"{name:8} {row['params']:>9} {row['mflops_per_frame']:>9.1f} {row['update_gflop']:>9.1f} "
               f"{row['floor_s']:>8.3f} {row['update_s']:>8.3f} "
               f"{row['cpu_s']:>7.3f} {row.get(f'{other}_update_s', float('nan')):>8.3f} "
-              f"{row.get('speedup', float('nan')):>8.2f} {ref if ref else float('nan'):>8.2f} "
-              f"{(ref / row['update_s']) if ref else float('nan'):>7.2f} {TARGET_S.get(name, float('nan')):>7.2f}",
-              flush=True)
+              f"{row.get('speedup', float('nan')):>8.2f}", flush=True)
         if args.profile:
             print_profile(fast, replay, args.profile)
-    append_result(args.results, results, args.threads)
+    append_result(args.results, context, results, args.threads)
     print(json.dumps(results))
     return 0
 

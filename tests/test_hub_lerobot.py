@@ -22,8 +22,7 @@ def small_policy():
 
     config = VTSlacConfig(encoder="concat", image_size=32, seq_len=2, feature_dim=32, z1_dim=4, z2_dim=8,
                           latent_hidden_dim=16, decoder_channels=(16, 8, 8, 8), conv_channels=(8, 8, 8, 8),
-                          image_feature_dim=16, tactile_feature_dim=8, ac_hidden_dim=16, bf16_autocast=False,
-                          channels_last=False, device="cpu")
+                          image_feature_dim=16, tactile_feature_dim=8, ac_hidden_dim=16, device="cpu")
     config.set_default_features(action_dim=3, wrench_history_len=5)
     torch.manual_seed(0)
     return VTSlacPolicy(config)

@@ -22,7 +22,7 @@ from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,
-                 ac_hidden_dim=16, bf16_autocast=False)
+                 ac_hidden_dim=16)
 
 
 def test_env_type_is_registered_and_parses_flags():

@@ -19,7 +19,7 @@ IMAGE, K, A, S = 32, 5, 2, 3
 TINY = dict(
     image_size=IMAGE, seq_len=S, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
     conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4, ac_hidden_dim=16,
-    bf16_autocast=False, channels_last=False, device="cpu",
+    device="cpu",
 )
 
 
@@ -36,7 +36,9 @@ def features(action_dim: int = A, history: int = K) -> dict:
 
 def make_policy(**overrides) -> VTSlacPolicy:
     torch.manual_seed(0)
-    return VTSlacPolicy(VTSlacConfig(**{**TINY, **features(), **overrides}))
+    policy = VTSlacPolicy(VTSlacConfig(**{**TINY, **features(), **overrides}))
+    policy.slac.precision = "fp32"  # comparisons with the core at fp32 tolerances
+    return policy
 
 
 def lerobot_batch(b: int = 4, pad_last: bool = False) -> dict:
@@ -64,8 +66,7 @@ def test_slac_fields_are_the_cores_and_flags_parse():
     config = draccus.parse(VTSlacConfig, args=["--encoder=poe", "--seq_len=5", "--conv_channels=[8,8,8,8]",
                                                "--lr_actor=0.001", "--device=cpu"])
     assert (config.encoder, config.seq_len, config.conv_channels, config.lr_actor) == ("poe", 5, (8, 8, 8, 8), 0.001)
-    assert config.slac_config() == SlacConfig(encoder="poe", seq_len=5, conv_channels=(8, 8, 8, 8), lr_actor=0.001,
-                                              channels_last=False)
+    assert config.slac_config() == SlacConfig(encoder="poe", seq_len=5, conv_channels=(8, 8, 8, 8), lr_actor=0.001)
     assert config.observation_delta_indices == [0, 1, 2, 3, 4, 5]
     assert config.action_delta_indices == config.reward_delta_indices == [0, 1, 2, 3, 4]
     assert config.drop_n_last_frames == 5
@@ -228,7 +229,7 @@ def test_from_pretrained_refuses_weights_of_another_encoder_naming_the_tensors(t
 
 
 def test_save_pretrained_round_trip_is_lerobot_eval_ready(tmp_path):
-    policy = make_policy(channels_last=True)  # packed on save
+    policy = make_policy()
     policy.save_pretrained(tmp_path)
     names = {p.name for p in tmp_path.iterdir()}
     assert {"config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"} <= names

@@ -38,10 +38,6 @@ class VTSlacConfig(PreTrainedConfig, SlacConfig):
             "ACTION": NormalizationMode.IDENTITY,
         }
     )
-    # The one SlacConfig default changed here: lerobot-train checkpoints its optimizer state with safetensors, which
-    # rejects the non-contiguous Adam moments of channels_last conv weights. (A policy built from a core run with
-    # channels_last=True, e.g. by `vt-slac train`, still saves and loads: `save_pretrained` packs its weights.)
-    channels_last: bool = False
     # `select_action` samples from the actor when the policy is in training mode and takes the mean in eval mode
     # (`lerobot-eval` and `lerobot-train`'s periodic evaluation call `policy.eval()`); set True to sample always.
     stochastic_eval: bool = False

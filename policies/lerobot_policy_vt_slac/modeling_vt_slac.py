@@ -239,11 +239,11 @@ class VTSlacPolicy(PreTrainedPolicy):
         slac = self.slac
         core = slac.prepare_batch(core)  # validated once for both losses
         with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
-            model, metrics, features = slac.model_losses(core, prepared=True)
+            model, metrics, features = slac.model_losses(core)
             # the actor-critic step reads the model pass's features (no second encoding); they carry the critic's
             # gradient to the encoder only with critic_grad_to_encoder, as in the core
             features = features if slac.config.critic_grad_to_encoder else features.detach()
-            actor_critic = slac.actor_critic_losses(core, features, prepared=True)
+            actor_critic = slac.actor_critic_losses(core, features)
         losses = {**{f"model/{k}": v for k, v in model.items()}, **{f"ac/{k}": v for k, v in actor_critic.items()}}
         check_finite(losses, int(slac.num_updates))
         loss = losses["model/model_loss"] + sum(actor_critic.values())

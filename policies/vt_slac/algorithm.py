@@ -8,14 +8,8 @@ One update (``SLAC.update``):
    z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
 
 ``model_losses`` and ``actor_critic_losses`` give the same losses without stepping (each with gradient only on
-the parameters its own optimizer steps), for a caller with one optimizer (the LeRobot policy).
-
-Speed (each switch in ``SlacConfig``, each checked against the plain fp32 path in tests/test_vt_slac_speed.py):
-``bf16_autocast`` runs the encoder in bfloat16 (``bf16_decoder`` the decoder; losses, latent filter, actor and
-critics stay fp32);
-``channels_last`` uses NHWC convs; ``ac_windows_per_sequence`` cuts the actor-critic batch from fewer, longer
-sequences so every distinct frame is encoded once; ``share_model_frames`` makes the model batch the first window
-of each of those sequences and reuses its features (computed once, before the model step); ``compile``.
+the parameters its own optimizer steps), for a caller with one optimizer (the LeRobot policy). A batch is
+validated once, where it comes in (``prepare_batch``).
 """
 
 from __future__ import annotations
@@ -32,7 +26,6 @@ from torch import nn
 from vt_slac import constants as C
 from vt_slac.actor_critic import Actor, TwinCritic
 from vt_slac.config import SlacConfig
-from vt_slac.cpu_memory import reuse_freed_memory
 from vt_slac.encoders import contact_labels, make_encoder
 from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_kl, gaussian_nll
 from vt_slac.replay import SequenceReplay
@@ -150,15 +143,24 @@ def frozen(module: nn.Module):
             p.requires_grad_(True)
 
 
+PRECISIONS = ("bf16", "fp32")
+
+
 class SLAC(nn.Module):
-    def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int):
+    """SLAC around the encoder ``config.encoder``.
+
+    ``precision`` is how the encoder computes, a run-time choice that is not part of the config (nor saved with
+    it): "bf16" runs its convolutions and matmuls under bfloat16 autocast (losses, latent filter, decoder, actor and
+    critics stay fp32), "fp32" runs everything in float32. It can be changed on a built module.
+    """
+
+    def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int, precision: str = "bf16"):
         super().__init__()
         if isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 1:
             raise ValueError(f"action_dim={action_dim!r}: expected a positive int")
         self.config, self.action_dim, self.wrench_history_len = config, action_dim, wrench_history_len
+        self.precision = precision
         cfg = config
-        if cfg.reuse_freed_memory:
-            reuse_freed_memory()
         self.encoder = make_encoder(cfg.encoder, cfg, wrench_history_len)
         self.latent = LatentModel(cfg, action_dim)
         self.actor = Actor(cfg.seq_len, cfg.feature_dim, action_dim, cfg.ac_hidden_dim)
@@ -171,20 +173,24 @@ class SLAC(nn.Module):
         critic_params = list(self.critic.parameters())
         if cfg.critic_grad_to_encoder:
             critic_params += list(self.encoder.parameters())
-        adam = lambda params, lr: torch.optim.Adam(params, lr=lr, fused=cfg.fused_adam or None)  # noqa: E731
+        # fused: one kernel over all of a group's tensors instead of a loop per tensor; the same update
+        adam = lambda params, lr: torch.optim.Adam(params, lr=lr, fused=True)  # noqa: E731
         self.optimizers = {
             "model": adam([*self.encoder.parameters(), *self.latent.parameters()], cfg.lr_model),
             "critic": adam(critic_params, cfg.lr_critic),
             "actor": adam(self.actor.parameters(), cfg.lr_actor),
             "alpha": adam([self.log_alpha], cfg.lr_alpha),
         }
-        # the heavy conv/transformer parts, optionally compiled; kept outside the module tree so state_dict
-        # keys do not depend on the switch
-        # (a plain dict: assigning a module as an attribute would register it a second time)
-        self._kernels = {"encode": self.encoder, "encode_negatives": self.encoder.forward_with_negatives,
-                         "decode": self.latent.decoder}
-        if cfg.compile:
-            self._kernels = {k: torch.compile(f, dynamic=False) for k, f in self._kernels.items()}
+
+    @property
+    def precision(self) -> str:
+        return self._precision
+
+    @precision.setter
+    def precision(self, value: str) -> None:
+        if value not in PRECISIONS:
+            raise ValueError(f"precision={value!r}: expected one of {', '.join(PRECISIONS)}")
+        self._precision = value
 
     @property
     def device(self) -> torch.device:
@@ -194,13 +200,13 @@ class SLAC(nn.Module):
     def alpha(self) -> torch.Tensor:
         return self.log_alpha.exp()
 
-    def _autocast(self, enabled: bool | None = None):
-        enabled = self.config.bf16_autocast if enabled is None else enabled
-        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=enabled)
+    def _encoder_precision(self):
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
 
     def prepare_batch(self, batch: dict) -> dict:
-        """Validate a batch (``validate_batch``) and move it to this module's device, dones as float. The loss and
-        update methods take ``prepared=True`` for a batch that has been through this already."""
+        """The boundary: validate a batch (``validate_batch``) and move it to this module's device, dones as float.
+        ``update``, ``update_model`` and ``update_actor_critic`` call it; ``model_losses`` and
+        ``actor_critic_losses`` take its result."""
         validate_batch(batch, self.config.image_size, self.action_dim, self.wrench_history_len,
                        self.config.seq_len + 1)
         out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
@@ -208,35 +214,21 @@ class SLAC(nn.Module):
         return out
 
     def encode(self, images: torch.Tensor, wrench: torch.Tensor, wrench_history: torch.Tensor) -> torch.Tensor:
-        """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D), with the speed switches."""
-        with self._autocast():
-            feature = self._kernels["encode"](torch.div(images, 255.0), wrench, wrench_history)[0]
+        """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D)."""
+        with self._encoder_precision():
+            feature = self.encoder(torch.div(images, 255.0), wrench, wrench_history)[0]
         return feature.float()
 
-    # --- 1. model step ----------------------------------------------------------------------------------------
-    def update_model(self, batch: dict) -> dict[str, float]:
-        """One step of encoder + latent model on windows of S+1 frames (extra frames are ignored)."""
-        return self._update_model(self.prepare_batch(batch), extra_features=False)[0]
+    # --- the losses ---------------------------------------------------------------------------------------------
+    def model_losses(self, batch: dict):
+        """The model loss and its terms on the first S+1 frames of each sequence of a prepared batch; no step.
 
-    def _update_model(self, batch: dict, extra_features: bool):
-        losses, metrics, features = self.model_losses(batch, extra_features, prepared=True)
-        check_finite(losses, int(self.num_updates))
-        self._step("model", losses["model_loss"])
-        metrics = {**{f"model/{k}": float(v.detach()) for k, v in losses.items()}, **metrics}
-        return metrics, (features.detach() if extra_features else None)
-
-    def model_losses(self, batch: dict, extra_features: bool = False, prepared: bool = False):
-        """The model loss and its terms on the first S+1 frames of each sequence; no optimizer step.
-
-        Returns (losses, metrics, features): ``losses`` maps each term and ``model_loss`` (their weighted sum) to a
-        tensor with gradient to the encoder and latent model; ``features`` (B, S+1, D) are the encoder features of
-        those frames, with gradient, and with ``extra_features`` the features (no gradient) of the sequence's
-        further frames are appended: (B, T, D), for the actor-critic step.
+        Returns (losses, metrics, features): ``losses`` maps each term and ``model_loss`` (their weighted sum) to
+        a tensor with gradient to the encoder and latent model; ``features`` (B, S+1, D) are the encoder features
+        of those frames, with gradient.
         """
-        batch = batch if prepared else self.prepare_batch(batch)
         cfg, s = self.config, self.config.seq_len
-        images_u8 = batch[C.IMAGES]
-        images = torch.div(images_u8[:, : s + 1], 255.0)  # uint8 -> float32 in [0, 1], one pass
+        images = torch.div(batch[C.IMAGES][:, : s + 1], 255.0)  # uint8 -> float32 in [0, 1], one pass
         wrench, history = batch[C.WRENCH][:, : s + 1], batch[C.WRENCH_HISTORY][:, : s + 1]
         actions, rewards = batch[C.ACTIONS][:, :s], batch[C.REWARDS][:, :s]
         b = images.shape[0]
@@ -245,32 +237,26 @@ class SLAC(nn.Module):
         num_neg = b if cfg.alignment_negatives is None else min(cfg.alignment_negatives, b)
         shift = int(torch.randint(1, b, ()))
         negative_source = (torch.arange(num_neg, device=self.device) + shift) % b
+        with self._encoder_precision():
+            encoded = self.encoder.forward_with_negatives(images, wrench, history, negative_source)
+        feature, align, contact, align_neg = (t.float() for t in encoded)
 
-        with self._autocast():
-            feature, align, contact, align_neg = self._kernels["encode_negatives"](images, wrench, history, negative_source)
-        feature = feature.float()
-        extra = None
-        if extra_features and images_u8.shape[1] > s + 1:  # the rest of the frames, for the actor-critic step
-            with torch.no_grad():
-                extra = self.encode(images_u8[:, s + 1:], batch[C.WRENCH][:, s + 1:], batch[C.WRENCH_HISTORY][:, s + 1:])
-
+        # filter the latents through the window (posterior), score them against the prior, decode
         z1_mean, z1_std, z1, z2 = self.latent.posterior(feature, actions)
         prior_mean, prior_std = self.latent.z1_prior_of(z2, actions)
         z = torch.cat([z1, z2], dim=-1)
-        with self._autocast(self.config.bf16_decoder):
-            image_mean = self._kernels["decode"](z)
+        image_mean = self.latent.decoder(z)
         reward_mean, reward_std = self.latent.reward(z[:, :-1], actions, z[:, 1:])
 
         # sums over latent dims / pixels and time, means over the batch (as in SLAC)
         labels = contact_labels(wrench, cfg.contact_threshold)
         losses = {
             "kl": gaussian_kl(z1_mean, z1_std, prior_mean, prior_std).sum(-1).mean(0).sum(),
-            "image_nll": fixed_std_gaussian_nll_sum(images, image_mean.float(), cfg.decoder_std) / b,
+            "image_nll": fixed_std_gaussian_nll_sum(images, image_mean, cfg.decoder_std) / b,
             "reward_nll": gaussian_nll(rewards, reward_mean, reward_std).sum(-1).mean(0).sum(),
-            "alignment": 0.5 * (F.binary_cross_entropy_with_logits(align.float(), torch.ones_like(align, dtype=torch.float32))
-                                + F.binary_cross_entropy_with_logits(align_neg.float(),
-                                                                     torch.zeros_like(align_neg, dtype=torch.float32))),
-            "contact": F.binary_cross_entropy_with_logits(contact.float(), labels),
+            "alignment": 0.5 * (F.binary_cross_entropy_with_logits(align, torch.ones_like(align))
+                                + F.binary_cross_entropy_with_logits(align_neg, torch.zeros_like(align_neg))),
+            "contact": F.binary_cross_entropy_with_logits(contact, labels),
         }
         losses["model_loss"] = (cfg.kl_weight * losses["kl"] + losses["image_nll"] + losses["reward_nll"]
                                 + cfg.alignment_loss_weight * losses["alignment"]
@@ -280,43 +266,21 @@ class SLAC(nn.Module):
                 "model/alignment_accuracy": float(0.5 * ((align > 0).float().mean() + (align_neg < 0).float().mean())),
                 "model/contact_accuracy": float(((contact > 0).float() == labels).float().mean()),
             }
-        features = feature if extra is None else torch.cat([feature, extra], dim=1)
-        return losses, metrics, features
+        return losses, metrics, feature
 
-    # --- 2. actor-critic step ------------------------------------------------------------------------------
-    def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None,
-                            prepared: bool = False) -> dict[str, float]:
-        """SAC on the latent. ``batch`` holds sequences of T >= S+1 frames; each is cut into its T-S windows of
-        S+1 frames (T = S+1: one window per sequence). ``features`` (B, T, D): precomputed encoder features of
-        the batch's frames (then the encoder is not run)."""
-        x = self._actor_critic_inputs(batch if prepared else self.prepare_batch(batch), features)
-        step = int(self.num_updates)
-        critic_loss, q1 = self._critic_loss(x)
-        check_finite({"critic_loss": critic_loss}, step)
-        self._step("critic", critic_loss)
-        # actor and temperature, against the just-updated critics
-        actor_loss, alpha_loss, log_pi = self._actor_and_alpha_losses(x)
-        check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
-        self._step("actor", actor_loss)
-        self._step("alpha", alpha_loss)
-        self.soft_update_targets()
-        self.num_updates += 1
-        values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
-                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean()}
-        return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
-
-    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None,
-                            prepared: bool = False) -> dict[str, torch.Tensor]:
-        """Critic, actor and temperature losses of one actor-critic step, all against the current critics, with
-        no optimizer step. Each loss has gradient only on the parameters its own optimizer steps (the actor loss
-        reaches the actor, not the critics it is scored by), so their sum trains all three groups at once."""
-        x = self._actor_critic_inputs(batch if prepared else self.prepare_batch(batch), features)
+    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Critic, actor and temperature losses on a prepared batch, all against the current critics; no step.
+        Each loss has gradient only on the parameters its own optimizer steps (the actor loss reaches the actor, not
+        the critics it is scored by), so their sum trains all three groups at once. ``features``: as for
+        ``update_actor_critic``."""
+        x = self._latent_windows(batch, features)
         critic_loss, _ = self._critic_loss(x)
         actor_loss, alpha_loss, _ = self._actor_and_alpha_losses(x)
         return {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
 
-    def _actor_critic_inputs(self, batch: dict, features: torch.Tensor | None) -> dict[str, torch.Tensor]:
-        """Windows of S+1 features and S actions, the posterior latents at the last two steps, reward and done."""
+    def _latent_windows(self, batch: dict, features: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """Every window of S+1 frames of the batch's sequences: features and S actions, the posterior latents at
+        the last two steps, reward and done of the last transition."""
         cfg, s = self.config, self.config.seq_len
         if features is None:
             with torch.set_grad_enabled(cfg.critic_grad_to_encoder):
@@ -358,6 +322,61 @@ class SLAC(nn.Module):
         alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
         return actor_loss, alpha_loss, log_pi
 
+    # --- the steps --------------------------------------------------------------------------------------------
+    def update(self, replay: SequenceReplay, generator: torch.Generator | None = None) -> dict[str, float]:
+        """One model step, then one actor-critic step, on batches sampled from ``replay`` as the config says
+        (``ac_windows_per_sequence``, ``ac_windows_from_model_batch``)."""
+        cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
+        if not cfg.samples_one_batch:  # a model batch, then an actor-critic batch of its own
+            metrics = self.update_model(replay.sample(cfg.model_batch_size, generator))
+            ac_batch = replay.sample(cfg.ac_batch_size // w, generator, seq_len=s + w - 1)
+            return {**metrics, **self.update_actor_critic(ac_batch)}
+        batch = self.prepare_batch(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
+        # the actor-critic step reads every frame's features as the encoder gives them before the model step: the
+        # model pass's for the first S+1 frames, one no-grad pass for the rest. With critic_grad_to_encoder the
+        # critic needs features with gradient and encodes the frames itself, after the model step.
+        reuse = not cfg.critic_grad_to_encoder
+        if reuse:
+            with torch.no_grad():
+                later = self.encode(*(batch[key][:, s + 1:] for key in C.FRAME_KEYS))
+        metrics, features = self._model_step(batch)
+        features = torch.cat([features, later], dim=1) if reuse else None
+        return {**metrics, **self._actor_critic_step(batch, features)}
+
+    def update_model(self, batch: dict) -> dict[str, float]:
+        """One step of encoder + latent model on windows of S+1 frames (further frames are ignored)."""
+        return self._model_step(self.prepare_batch(batch))[0]
+
+    def update_actor_critic(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, float]:
+        """SAC on the latent. ``batch`` holds sequences of T >= S+1 frames; each is cut into its T-S windows of
+        S+1 frames (T = S+1: one window per sequence). ``features`` (B, T, D): encoder features of the batch's
+        frames computed beforehand (then the encoder is not run)."""
+        return self._actor_critic_step(self.prepare_batch(batch), features)
+
+    def _model_step(self, batch: dict) -> tuple[dict[str, float], torch.Tensor]:
+        """The model step on a prepared batch -> its metrics and the (detached) features of its first S+1 frames."""
+        losses, metrics, features = self.model_losses(batch)
+        check_finite(losses, int(self.num_updates))
+        self._step("model", losses["model_loss"])
+        return {**{f"model/{k}": float(v.detach()) for k, v in losses.items()}, **metrics}, features.detach()
+
+    def _actor_critic_step(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, float]:
+        x = self._latent_windows(batch, features)
+        step = int(self.num_updates)
+        critic_loss, q1 = self._critic_loss(x)
+        check_finite({"critic_loss": critic_loss}, step)
+        self._step("critic", critic_loss)
+        # actor and temperature, against the just-updated critics
+        actor_loss, alpha_loss, log_pi = self._actor_and_alpha_losses(x)
+        check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
+        self._step("actor", actor_loss)
+        self._step("alpha", alpha_loss)
+        self.soft_update_targets()
+        self.num_updates += 1
+        values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
+                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean()}
+        return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
+
     @torch.no_grad()
     def soft_update_targets(self) -> None:
         """Polyak: target += tau * (online - target)."""
@@ -370,21 +389,6 @@ class SLAC(nn.Module):
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-
-    # --- the full update, as the trainer calls it ------------------------------------------------------------
-    def update(self, replay: SequenceReplay, generator: torch.Generator | None = None) -> dict[str, float]:
-        """One model step and one actor-critic step on batches sampled from ``replay`` per the config."""
-        cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
-        if cfg.shares_model_frames:
-            batch = self.prepare_batch(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
-            metrics, features = self._update_model(batch, extra_features=True)
-            metrics.update(self.update_actor_critic(batch, None if cfg.critic_grad_to_encoder else features,
-                                                    prepared=True))
-            return metrics
-        metrics = self.update_model(replay.sample(cfg.model_batch_size, generator))
-        ac_batch = replay.sample(cfg.ac_batch_size // w, generator, seq_len=s + w - 1)
-        metrics.update(self.update_actor_critic(ac_batch))
-        return metrics
 
     # --- acting ------------------------------------------------------------------------------------------------
     @torch.no_grad()

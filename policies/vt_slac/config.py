@@ -1,4 +1,6 @@
-"""Every SLAC hyperparameter in one dataclass, with the defaults of the paper / the VTT authors' SLAC code."""
+"""Every SLAC hyperparameter and algorithm option in one dataclass, with the defaults of the paper / the VTT
+authors' SLAC code. How fast it runs is not configured here: the encoders' numeric precision is a run-time choice
+of ``SLAC`` (``precision``), and the rest is chosen by device."""
 
 from __future__ import annotations
 
@@ -22,9 +24,8 @@ class SlacConfig:
     latent_hidden_dim: int = 256
     decoder_std: float = math.sqrt(0.1)  # fixed std of the Gaussian image decoder
     # channels of the transposed-conv image decoder, from the first (smallest) map to the last before RGB;
-    # len(decoder_channels) upsamplings by 2 reach image_size (84: 6 -> 11 -> 21 -> 42 -> 84). Narrow on purpose:
-    # 288 frames are decoded per update and on CPU a (256, 128, 64, 32) decoder doubled the CPU time of a whole
-    # fusion update (docs/policies.md, "SLAC").
+    # len(decoder_channels) upsamplings by 2 reach image_size (84: 6 -> 11 -> 21 -> 42 -> 84). Narrower than the
+    # VTT authors' (256, 128, 64, 32): 288 frames are decoded per update (docs/policies.md, "SLAC").
     decoder_channels: tuple[int, ...] = (64, 32, 16, 8)
     kl_weight: float = 1.0
 
@@ -68,35 +69,19 @@ class SlacConfig:
     lr_critic: float = 3e-4
     lr_alpha: float = 3e-4
 
-    # --- speed switches (each has a test that it matches the plain fp32 path) -------------------------------
-    bf16_autocast: bool = True  # encoder matmuls/convs in bfloat16 (AVX-512 BF16, AMX where the CPU has it)
-    bf16_decoder: bool = False  # the decoder too: slower on CPU for narrow transposed convs, faster on GPUs
-    channels_last: bool = True  # NHWC memory format for the conv stacks
-    # the decoder's transposed convs (but the RGB one) add their bias after the conv: the same sum, and on CPU
-    # oneDNN handles a transposed conv's bias slowly (latent_model.py, ConvTranspose2dBiasAfter)
-    decoder_bias_after_conv: bool = True
-    # the actor-critic batch is ac_batch_size // ac_windows_per_sequence sampled sequences of
-    # S + ac_windows_per_sequence frames, each cut into ac_windows_per_sequence overlapping windows of S + 1
-    # frames; every distinct frame is encoded once. 1 = ac_batch_size independent windows (the original).
+    # --- sampling of the actor-critic batch -----------------------------------------------------------------
+    # The actor-critic batch of ac_batch_size windows of S + 1 frames is cut from ac_batch_size //
+    # ac_windows_per_sequence sampled sequences of S + ac_windows_per_sequence frames: each sequence gives its
+    # ac_windows_per_sequence overlapping windows, and every distinct frame is encoded once. 1 = ac_batch_size
+    # independent windows (the original SLAC). Windows of one sequence are correlated, so this changes the
+    # sampling, not only the cost.
     ac_windows_per_sequence: int = 8
-    # reuse the model batch's frames (and their features, computed once before the model step) as the first
-    # window of each actor-critic sequence. Needs ac_windows_per_sequence > 1 and
-    # ac_batch_size == model_batch_size * ac_windows_per_sequence.
-    share_model_frames: bool = True
-    compile: bool = False  # torch.compile the encoder and decoder
-    fused_adam: bool = True  # torch's fused Adam kernel: one pass over all parameters instead of a loop per tensor
-    # VTT on CPU: attention as softmax(q k^T / sqrt(d)) v written out (encoders/vtt.py, explicit_attention)
-    # instead of scaled_dot_product_attention, whose CPU kernels are slower at 40 tokens (the flash backward in
-    # bf16, the math backend's fp32 upcast); other devices always use scaled_dot_product_attention
-    vtt_explicit_attention_on_cpu: bool = True
-    # VTT: the same sums as fewer or faster kernels (encoders/vtt.py): the patch embedding as one matmul over the
-    # cut-out patches instead of a strided conv, the 1/sqrt(head_dim) attention scale folded into the query
-    # weights instead of a pass over the queries, and on CPU each bias added after its matmul (a bf16 addmm with
-    # a bias ran slower than the matmul plus an add)
-    vtt_matmul_rewrites: bool = True
-    # glibc: keep freed activation blocks in the heap for the next update instead of unmapping them
-    # (vt_slac/cpu_memory.py); process-wide, applied when a SLAC is built
-    reuse_freed_memory: bool = True
+    # True: one sampled batch feeds both steps of an update. The model step trains on the first S + 1 frames of
+    # model_batch_size sequences of S + ac_windows_per_sequence frames; the actor-critic step takes all windows of
+    # the same sequences, with the features the encoder gave them before the model step (no second encoding).
+    # False: the actor-critic batch is sampled on its own after the model step (the original SLAC). Needs
+    # ac_batch_size == model_batch_size * ac_windows_per_sequence when ac_windows_per_sequence > 1.
+    ac_windows_from_model_batch: bool = True
 
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> None:
@@ -150,24 +135,22 @@ class SlacConfig:
             fail("alignment_negatives", f"None (all) or an int in [1, model_batch_size={self.model_batch_size}]")
         if self.ac_batch_size % self.ac_windows_per_sequence:
             fail("ac_batch_size", f"a multiple of ac_windows_per_sequence={self.ac_windows_per_sequence}")
-        if self.share_model_frames and self.ac_windows_per_sequence > 1:
+        if self.ac_windows_from_model_batch and self.ac_windows_per_sequence > 1:
             if self.ac_batch_size != self.model_batch_size * self.ac_windows_per_sequence:
-                fail("share_model_frames", (
+                fail("ac_windows_from_model_batch", (
                     f"False, or ac_batch_size ({self.ac_batch_size}) == model_batch_size ({self.model_batch_size})"
                     f" * ac_windows_per_sequence ({self.ac_windows_per_sequence})"))
 
     @property
-    def shares_model_frames(self) -> bool:
-        """True when one sampled batch feeds both the model and the actor-critic update."""
-        return self.share_model_frames and self.ac_windows_per_sequence > 1
+    def samples_one_batch(self) -> bool:
+        """True when one sampled batch feeds both the model and the actor-critic step (see
+        ``ac_windows_from_model_batch``)."""
+        return self.ac_windows_from_model_batch and self.ac_windows_per_sequence > 1
 
-    def plain(self) -> "SlacConfig":
-        """The same hyperparameters with every speed optimisation off (fp32, NCHW, independent windows)."""
-        return SlacConfig(**{**self.to_dict(), "bf16_autocast": False, "bf16_decoder": False, "channels_last": False,
-                             "decoder_bias_after_conv": False, "compile": False, "fused_adam": False,
-                             "vtt_explicit_attention_on_cpu": False, "vtt_matmul_rewrites": False,
-                             "reuse_freed_memory": False,
-                             "ac_windows_per_sequence": 1, "share_model_frames": False})
+    def original_sampling(self) -> "SlacConfig":
+        """The same hyperparameters with the original SLAC's sampling: independent actor-critic windows, sampled
+        apart from the model batch."""
+        return SlacConfig(**{**self.to_dict(), "ac_windows_per_sequence": 1, "ac_windows_from_model_batch": False})
 
     def to_dict(self) -> dict:
         return asdict(self)

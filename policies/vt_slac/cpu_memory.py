@@ -1,15 +1,15 @@
-"""Keep freed memory in the process for reuse: glibc malloc tuning that makes CPU SLAC updates faster.
+"""Keep freed memory in the process for reuse: glibc malloc tuning for CPU training, set once at program start-up.
 
 glibc serves each allocation above its mmap threshold (128 KiB, rising to at most 32 MiB) with a fresh ``mmap``
 and hands it back to the kernel on ``free``. A SLAC update allocates and frees hundreds of activation tensors of
-1-70 MiB, so every one of them is page-faulted in again, one 4 KiB page at a time: on this project's CPU machine
-a 35 M-element bf16 elementwise op took 20-31 ms into a fresh tensor and 5-25 ms into reused memory, and a whole
-fusion or concat update 14-17 % less time with this on (``benchmarks/slac_kernels.py``,
-``benchmarks/allocator_ab.py``; docs/policies.md). Raising the mmap and trim thresholds keeps those blocks in the
-heap, where the next update reuses them. The cost: the process keeps its peak heap instead of returning it to the
-system.
+several MiB, so without this every one of them is page-faulted in again, one 4 KiB page at a time, in every
+update. Raising the mmap and trim thresholds keeps those blocks in the heap, where the next update reuses them
+(``benchmarks/allocator_ab.py`` measures the whole update both ways). The cost: the process keeps its peak heap
+instead of returning it to the system.
 
-Process-wide and idempotent; a no-op returning False where the C library is not glibc.
+It is process-wide, so it belongs to the program, not to a model: the ``vt-slac`` app and the benchmarks call
+``reuse_freed_memory()`` at start-up; building a ``SLAC`` does not. Idempotent; a no-op returning False where the
+C library is not glibc.
 """
 
 from __future__ import annotations

@@ -58,8 +58,8 @@ def gaussian_nll(x, mean, std) -> torch.Tensor:
 def fixed_std_gaussian_nll_sum(x: torch.Tensor, mean: torch.Tensor, std: float) -> torch.Tensor:
     """``gaussian_nll(x, mean, std).sum()`` for a fixed float std, as one fused squared-error kernel.
 
-    The image decoder's NLL covers ~2M pixels per update; the elementwise form makes six full-size passes forward
-    and as many backward (benchmarks/slac_kernels.py times both).
+    The image decoder's NLL covers every pixel of the model batch; the elementwise form makes six full-size passes
+    forward and as many backward (benchmarks/slac_kernels.py times both).
     """
     constant = x.numel() * (math.log(std) + 0.5 * math.log(2 * math.pi))
     return F.mse_loss(mean, x, reduction="sum") * (0.5 / std**2) + constant
@@ -73,26 +73,11 @@ def decoder_sizes(image_size: int, upsamplings: int) -> list[int]:
     return sizes[::-1]
 
 
-class ConvTranspose2dBiasAfter(nn.ConvTranspose2d):
-    """``nn.ConvTranspose2d`` (same parameters and state_dict keys) whose bias is added after the convolution.
-
-    The same sum, faster on CPU: oneDNN's transposed convolution handles a bias slowly, so the default decoder's
-    forward + backward took 58.5 ms this way against 67.0 ms with the bias inside the conv (fp32; in bf16 65.2
-    against 103.3 ms; ``decoder_fwd_bwd_ms`` of ``benchmarks/slac_kernels.py``, 2026-12-13 23:57 UTC).
-    """
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        out = F.conv_transpose2d(x, self.weight, None, self.stride, self.padding, self.output_padding, self.groups,
-                                 self.dilation)
-        return out.add_(self.bias.view(-1, 1, 1))
-
-
 class ImageDecoder(nn.Module):
     """z (..., z1 + z2) -> image mean (..., 3, H, W): a linear layer to a small map, then 3x3 stride-2
     transposed convolutions with LeakyReLU(0.2) doubling the size up to the image."""
 
-    def __init__(self, latent_dim: int, image_size: int, channels: tuple[int, ...], channels_last: bool = False,
-                 bias_after_conv: bool = False):
+    def __init__(self, latent_dim: int, image_size: int, channels: tuple[int, ...]):
         super().__init__()
         sizes = decoder_sizes(image_size, len(channels))
         self.first_shape = (channels[0], sizes[0], sizes[0])
@@ -101,23 +86,14 @@ class ImageDecoder(nn.Module):
         outs = list(channels[1:]) + [3]
         for i, (c_in, c_out) in enumerate(zip(channels, outs)):
             output_padding = sizes[i + 1] - (2 * sizes[i] - 1)  # 0 or 1: hit the exact size (84 <- 42 <- 21 <- 11)
-            rgb = i == len(channels) - 1  # the last layer: no activation, and its bias stays inside the conv
-            # (there the add would run over 3 channels innermost, channels-last: the slower way in a one-off test,
-            # not in the repo's benchmarks)
-            conv = ConvTranspose2dBiasAfter if bias_after_conv and not rgb else nn.ConvTranspose2d
-            layers.append(conv(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
-            if not rgb:
+            layers.append(nn.ConvTranspose2d(c_in, c_out, 3, stride=2, padding=1, output_padding=output_padding))
+            if i < len(channels) - 1:  # no activation on the RGB mean
                 layers.append(nn.LeakyReLU(LEAKY_SLOPE))
         self.net = nn.Sequential(*layers)
-        self.channels_last = channels_last
-        if channels_last:
-            self.to(memory_format=torch.channels_last)
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         lead = z.shape[:-1]
         x = F.leaky_relu(self.linear(z.reshape(-1, z.shape[-1])), LEAKY_SLOPE).view(-1, *self.first_shape)
-        if self.channels_last:
-            x = x.contiguous(memory_format=torch.channels_last)
         out = self.net(x)
         return out.reshape(*lead, *out.shape[1:])
 
@@ -132,8 +108,7 @@ class LatentModel(nn.Module):
         self.z2_prior = GaussianMLP(z1 + z2 + action_dim, z2, hidden)
         self.z1_posterior_init = GaussianMLP(feat, z1, hidden)
         self.z1_posterior = GaussianMLP(feat + z2 + action_dim, z1, hidden)
-        self.decoder = ImageDecoder(z1 + z2, config.image_size, config.decoder_channels, config.channels_last,
-                                    config.decoder_bias_after_conv)
+        self.decoder = ImageDecoder(z1 + z2, config.image_size, config.decoder_channels)
         self.reward = GaussianMLP(2 * (z1 + z2) + action_dim, 1, hidden)
         self.feature_dim = feat
 

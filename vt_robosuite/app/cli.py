@@ -31,6 +31,9 @@ def main(argv: list[str] | None = None) -> int:
             importlib.import_module(module_name).add_arguments(sub_parser)
     args = parser.parse_args(argv)
     module = importlib.import_module(args._module)
+    from vt_slac.cpu_memory import reuse_freed_memory  # process-wide malloc tuning: the program's, not a model's
+
+    reuse_freed_memory()
     return int(module.run(args) or 0)
 
 

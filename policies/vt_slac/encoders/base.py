@@ -22,7 +22,7 @@ class ConvTrunk(nn.Module):
     """
 
     def __init__(self, image_size: int, channels: tuple[int, ...], last_3x3_channels: int | None = None,
-                 channels_last: bool = False, padding: int = 2, last_padding: int = 1):
+                 padding: int = 2, last_padding: int = 1):
         super().__init__()
         layers: list[nn.Module] = []
         in_channels, size = 3, image_size
@@ -37,23 +37,10 @@ class ConvTrunk(nn.Module):
             raise ValueError(f"image_size={image_size} is too small for {len(layers) // 2} stride-2 convolutions")
         self.net = nn.Sequential(*layers)
         self.out_dim = in_channels * size * size
-        self.channels_last = channels_last
-        if channels_last:
-            self.to(memory_format=torch.channels_last)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         """(N, 3, H, W) float -> (N, out_dim)."""
-        if self.channels_last:
-            # one copy into the layout and the dtype the first conv runs in (under autocast it would cast again)
-            images = images.to(compute_dtype(images), memory_format=torch.channels_last)
-        # reshape, not view: a channels_last map is not contiguous in NCHW order
-        return self.net(images).reshape(images.shape[0], -1)
-
-
-def compute_dtype(x: torch.Tensor) -> torch.dtype:
-    """The dtype a conv or matmul on ``x`` runs in: autocast's where it is on for ``x``'s device, else ``x``'s."""
-    device = x.device.type
-    return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else x.dtype
+        return self.net(images).flatten(1)
 
 
 def scale_wrench(wrench: torch.Tensor, force_normalization: float) -> torch.Tensor:

@@ -17,8 +17,7 @@ from vt_slac.encoders.base import LEAKY_SLOPE, ConvTrunk, VisuoTactileEncoder, s
 
 
 def image_stream(config: SlacConfig) -> tuple[ConvTrunk, nn.Module]:
-    conv = ConvTrunk(config.image_size, config.conv_channels, last_3x3_channels=256,
-                     channels_last=config.channels_last)
+    conv = ConvTrunk(config.image_size, config.conv_channels, last_3x3_channels=256)
     return conv, nn.Sequential(nn.Linear(conv.out_dim, config.image_feature_dim), nn.LayerNorm(config.image_feature_dim))
 
 

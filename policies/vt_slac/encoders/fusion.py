@@ -38,7 +38,7 @@ class FeatureAttention(nn.Module):
 class FusionEncoder(VisuoTactileEncoder):
     def __init__(self, config: SlacConfig, wrench_history_len: int):
         super().__init__(config, wrench_history_len)
-        self.conv = ConvTrunk(config.image_size, config.conv_channels, channels_last=config.channels_last)
+        self.conv = ConvTrunk(config.image_size, config.conv_channels)
         self.image_head = nn.Sequential(nn.Linear(self.conv.out_dim, config.image_feature_dim),
                                         nn.LayerNorm(config.image_feature_dim))
         self.lstm = nn.LSTM(input_size=6, hidden_size=config.lstm_hidden_dim, batch_first=True)

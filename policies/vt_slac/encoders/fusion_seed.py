@@ -35,7 +35,7 @@ def published_trunk(config: SlacConfig) -> ConvTrunk:
         size = conv_output_size(size, 6, 2, 1)
     last_padding = 0 if size >= 3 else 1  # unpadded as published, unless that leaves no map at all
     return ConvTrunk(config.image_size, config.conv_channels, last_3x3_channels=config.image_feature_dim,
-                     channels_last=config.channels_last, padding=1, last_padding=last_padding)
+                     padding=1, last_padding=last_padding)
 
 
 class ScalarGate(nn.Module):
