@@ -46,6 +46,7 @@ from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
+CODE = ("policies", "vt_robosuite", "benchmarks", "pyproject.toml", "uv.lock")  # what a timing depends on
 
 
 def machine() -> str:
@@ -59,12 +60,13 @@ def machine() -> str:
 
 
 def commit() -> str:
-    """The checked-out commit, with ``-dirty`` when the working tree differs from it."""
+    """The checked-out commit, with ``-dirty`` when the code in the working tree (the packages and the benchmarks,
+    not the docs or the results) differs from it."""
     root = Path(__file__).resolve().parents[1]
     try:
         head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True,
                               check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE], cwd=root,
                                capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
