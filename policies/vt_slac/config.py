@@ -13,25 +13,25 @@ ENCODER_NAMES = ("fusion", "vtt", "poe", "concat", "fusion_seed")
 @dataclass
 class SlacConfig:
     # --- which encoder and the observation sizes -------------------------------------------------------------
-    encoder: str = "fusion"
+    encoder: str = "fusion"  # one of ENCODER_NAMES (encoders/*.py)
     image_size: int = 84  # H = W of the camera image
     seq_len: int = 8  # S: the actor sees S frames and S - 1 actions; the model trains on S + 1 frames
     feature_dim: int = 288  # D: encoder output per frame, the latent model's observation
 
     # --- latent model (Lee et al. 2019) ---------------------------------------------------------------------
-    z1_dim: int = 32
-    z2_dim: int = 256
-    latent_hidden_dim: int = 256
+    z1_dim: int = 32  # the lower latent layer, the one the posterior filters from the features
+    z2_dim: int = 256  # the upper (recurrent) latent layer
+    latent_hidden_dim: int = 256  # width of the 2-hidden-layer MLPs of the priors, posteriors and reward model
     decoder_std: float = math.sqrt(0.1)  # fixed std of the Gaussian image decoder
     # channels of the transposed-conv image decoder, from the first (smallest) map to the last before RGB;
     # len(decoder_channels) upsamplings by 2 reach image_size (84: 6 -> 11 -> 21 -> 42 -> 84). Narrower than the
     # VTT authors' (256, 128, 64, 32): 288 frames are decoded per update (docs/policies.md, "SLAC").
     decoder_channels: tuple[int, ...] = (64, 32, 16, 8)
-    kl_weight: float = 1.0
+    kl_weight: float = 1.0  # weight of KL(posterior z1 || prior z1) in the model loss
 
     # --- visuo-tactile auxiliary losses ------------------------------------------------------------------
-    alignment_loss_weight: float = 1.0
-    contact_loss_weight: float = 1.0
+    alignment_loss_weight: float = 1.0  # weight of the image/tactile alignment BCE in the model loss
+    contact_loss_weight: float = 1.0  # weight of the contact BCE in the model loss
     contact_threshold: float = 15.0  # N: the contact label is |F| > threshold
     force_normalization: float = 50.0  # N: encoders see wrench / force_normalization (as the original)
     # sequences of the model batch whose tactile stream is swapped with another sequence's for the alignment
@@ -41,33 +41,33 @@ class SlacConfig:
 
     # --- encoder architectures (see encoders/*.py) --------------------------------------------------------
     conv_channels: tuple[int, ...] = (16, 32, 64, 128)  # 6x6 stride-2 convs of fusion / concat / poe
-    image_feature_dim: int = 256
+    image_feature_dim: int = 256  # image-stream width of fusion / concat / poe / fusion_seed
     lstm_hidden_dim: int = 32  # fusion's LSTM over the K physics-rate wrench samples
     tactile_feature_dim: int = 32  # concat / poe tactile branch
-    vtt_patch_size: int = 14
-    vtt_width: int = 384
-    vtt_depth: int = 6
-    vtt_heads: int = 8
-    vtt_mlp_ratio: float = 4.0
+    vtt_patch_size: int = 14  # VTT: pixels per side of an image patch (token)
+    vtt_width: int = 384  # VTT: token width
+    vtt_depth: int = 6  # VTT: transformer blocks
+    vtt_heads: int = 8  # VTT: attention heads
+    vtt_mlp_ratio: float = 4.0  # VTT: MLP hidden width / token width
 
     # --- actor-critic (SAC on the latent) ----------------------------------------------------------------
-    ac_hidden_dim: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
+    ac_hidden_dim: int = 256  # width of the actor's and the critics' 2-hidden-layer MLPs
+    gamma: float = 0.99  # discount
+    tau: float = 0.005  # Polyak rate of the target critics
     target_entropy: float | None = None  # None: -|A|
-    initial_alpha: float = 1.0
+    initial_alpha: float = 1.0  # the entropy temperature's start (it is learned)
     # False (the original SLAC): the encoder is trained by the model loss only, the critic sees detached
     # latents. True (as the VTT paper describes): the critic's TD loss is backpropagated through the latent
     # posterior into the encoder as well.
     critic_grad_to_encoder: bool = False
 
     # --- optimisation ------------------------------------------------------------------------------------
-    model_batch_size: int = 32
-    ac_batch_size: int = 256
-    lr_model: float = 1e-4
+    model_batch_size: int = 32  # windows (sequences) of the model step
+    ac_batch_size: int = 256  # windows of S + 1 frames of the actor-critic step
+    lr_model: float = 1e-4  # Adam, encoder + latent model
     lr_actor: float = 3e-4
     lr_critic: float = 3e-4
-    lr_alpha: float = 3e-4
+    lr_alpha: float = 3e-4  # Adam on log(alpha)
 
     # --- sampling of the actor-critic batch -----------------------------------------------------------------
     # The actor-critic batch of ac_batch_size windows of S + 1 frames is cut from ac_batch_size //
