@@ -14,7 +14,7 @@ model batch 32, actor-critic batch 256, 2 threads), the two alternate step by st
   replay; besides, untimed in the step, two of its parts on their own: the model update (``update_latent``) and
   the encoding of a 256-window actor-critic batch (``latent.encoder`` under ``no_grad``);
 - ours: one ``SLAC.update`` (model step with the alignment negatives, then the actor-critic step), the default
-  config and precision, or with ``--set`` overrides (SlacConfig fields, or ``precision=fp32``).
+  config and precision, or with ``--set`` overrides (SlacConfig fields, ``precision=fp32``, ``layout=nchw``).
 Each figure is a median over the repeats; ``ratio`` = reference step / ours. The last line is one JSON object, also
 appended with commit, machine, torch version and command to ``results/reference_side_by_side.jsonl``
 (``--results``). The process starts as the app does, with ``reuse_freed_memory()`` (vt_slac/cpu_memory.py), which
@@ -38,8 +38,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from slac_update import (  # noqa: E402
-    RESULTS, append_result, faults_mib, minor_faults, parse_overrides, run_context, split_precision, warm_up)
-from vt_slac import SLAC, SlacConfig  # noqa: E402
+    RESULTS, append_result, faults_mib, minor_faults, build, parse_overrides, run_context, split_run_options, warm_up)
+from vt_slac import SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                              "update still page-faults new heap in, up to --max-warmup)")
     parser.add_argument("--max-warmup", type=int, default=12)
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="SlacConfig overrides (or precision=fp32) for ours")
+                        help="SlacConfig overrides (or precision=fp32, layout=nchw) for ours")
     parser.add_argument("--results", type=Path, default=RESULTS / "reference_side_by_side.jsonl",
                         help="the JSON-lines file this run's result is appended to (with commit, machine, torch)")
     args = parser.parse_args(argv)
@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(args.reference.resolve()))
     reuse_freed_memory()
     torch.set_num_threads(args.threads)
-    precision, overrides = split_precision(parse_overrides(args.set))
+    precision, layout, overrides = split_run_options(parse_overrides(args.set))
     writer = NoWriter()
     action_dim, history_len = 3, 25
     print(f"torch {torch.__version__}, {args.threads} threads; reference at {args.reference}")
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         torch.manual_seed(0)
         algo = reference_algorithm(REFERENCE_ENCODERS[name])
         cfg = SlacConfig(encoder=name, **overrides)
-        ours = SLAC(cfg, action_dim, history_len, precision=precision)
+        ours = build(cfg, precision, layout, action_dim, history_len)
         replay = random_replay(cfg, action_dim, history_len, episodes=4, steps=60)
         parts = {"model": algo.update_latent, "sac": algo.update_sac, "align": algo.update_latent_align}
         for _ in range(args.warmup):

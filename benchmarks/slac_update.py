@@ -1,7 +1,8 @@
 """Seconds per full SLAC update (model + alignment + contact + critic + actor + alpha + Polyak) per encoder, CPU.
 
-Runs the default (bf16 encoder, the actor-critic windows cut from the model batch's sequences) and the plain path
-(fp32, the original SLAC's independent windows: ``SlacConfig.original_sampling``) side by side in one process,
+Runs the default (bf16 encoder, NHWC convolutions on CPU, the actor-critic windows cut from the model batch's
+sequences) and the plain path (fp32, NCHW, the original SLAC's independent windows:
+``SlacConfig.original_sampling``) side by side in one process,
 with parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and
 a floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (11520x384 @
 384x1536, into a preallocated output; measured first): what the same math would cost if every op ran as fast as
@@ -13,9 +14,11 @@ machine, the torch version and the command, to ``results/slac_update.jsonl`` (``
     uv run python benchmarks/slac_update.py                      # all encoders, 2 threads, default sizes
     uv run python benchmarks/slac_update.py --encoders fusion --repeats 3
     uv run python benchmarks/slac_update.py --encoders concat --against precision=fp32     # an A/B of one item
+    uv run python benchmarks/slac_update.py --encoders fusion,concat --against layout=nchw
     uv run python benchmarks/slac_update.py --encoders concat --no-plain --profile 15   # where the time goes
 
-``--set`` and ``--against`` take SlacConfig fields and ``precision`` (the SLAC's, "bf16" or "fp32").
+``--set`` and ``--against`` take SlacConfig fields, ``precision`` (the SLAC's, "bf16" or "fp32") and ``layout``
+("nhwc" or "nchw": the conv stacks' activations on CPU, ``vt_slac.encoders.base.conv_layout``).
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
 Each path warms up until its heap stops growing (``warmup_updates``); ``timed_fault_mib`` is the heap still paged
@@ -43,6 +46,7 @@ from torch.utils.flop_counter import FlopCounterMode
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
+from vt_slac.encoders.base import run_convs_in_nchw  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -180,10 +184,21 @@ def parse_overrides(items: list[str]) -> dict:
     return overrides
 
 
-def split_precision(overrides: dict, default: str = "bf16") -> tuple[str, dict]:
-    """``precision`` (a SLAC argument) apart from the SlacConfig fields."""
+def split_run_options(overrides: dict, defaults: tuple[str, str] = ("bf16", "nhwc")) -> tuple[str, str, dict]:
+    """``precision`` (a SLAC argument: bf16 | fp32) and ``layout`` (of the conv stacks on CPU: nhwc | nchw) apart
+    from the SlacConfig fields."""
     rest = dict(overrides)
-    return rest.pop("precision", default), rest
+    precision, layout = rest.pop("precision", defaults[0]), rest.pop("layout", defaults[1])
+    if layout not in ("nhwc", "nchw"):
+        raise SystemExit(f"layout={layout!r}: expected nhwc or nchw")
+    return precision, layout, rest
+
+
+def build(config: SlacConfig, precision: str, layout: str, action_dim: int, history_len: int) -> SLAC:
+    slac = SLAC(config, action_dim, history_len, precision=precision)
+    if layout == "nchw":
+        run_convs_in_nchw(slac)
+    return slac
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -216,8 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.glibc_malloc:
         reuse_freed_memory()
     torch.set_num_threads(args.threads)
-    precision, overrides = split_precision(parse_overrides(args.set))
-    against_precision, against = split_precision(parse_overrides(args.against or []), precision)
+    precision, layout, overrides = split_run_options(parse_overrides(args.set))
+    against_precision, against_layout, against = split_run_options(parse_overrides(args.against or []),
+                                                                   (precision, layout))
     action_dim, history_len = 3, 25
     results = {}
     peak = bf16_matmul_gflops()
@@ -231,12 +247,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.encoders.split(","):
         torch.manual_seed(0)
         fast_cfg = SlacConfig(encoder=name, **overrides)
-        paths = {"fast": (fast_cfg, precision)}
+        paths = {"fast": (fast_cfg, precision, layout)}
         if args.against is not None:
-            paths["against"] = (SlacConfig(encoder=name, **{**overrides, **against}), against_precision)
+            paths["against"] = (SlacConfig(encoder=name, **{**overrides, **against}), against_precision, against_layout)
         elif not args.no_plain:
-            paths["plain"] = (fast_cfg.original_sampling(), "fp32")
-        slacs = {k: SLAC(cfg, action_dim, history_len, precision=p) for k, (cfg, p) in paths.items()}
+            paths["plain"] = (fast_cfg.original_sampling(), "fp32", "nchw")
+        slacs = {k: build(*path, action_dim, history_len) for k, path in paths.items()}
         replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
         warmups = {key: warm_up(slac, replay, args.warmup, args.max_warmup) for key, slac in slacs.items()}
         wall = {k: [] for k in slacs}

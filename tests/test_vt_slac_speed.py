@@ -2,6 +2,8 @@
 
 - precision="bf16" (encoder matmuls and convs under bfloat16 autocast, 8-bit mantissa): features within 5 %
   relative L2 error of fp32, model losses within 2 %.
+- NHWC conv activations on CPU (``conv_layout``): the same features, decoder output and gradients as NCHW, fp32:
+  rtol 1e-4; the weights and their optimizer state stay contiguous.
 - ac_windows_per_sequence (encode each frame once, cut the windows afterwards): identical to feeding the windows
   one by one: rtol 1e-4.
 - ac_windows_from_model_batch (the actor-critic step reuses the model batch's features): identical to
@@ -31,6 +33,7 @@ from vt_slac import ENCODERS, SLAC
 from vt_slac import constants as C
 from vt_slac.algorithm import windows
 from vt_slac.encoders import vtt
+from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.encoders.vtt import explicit_attention
 from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
@@ -71,6 +74,26 @@ def test_bf16_precision_is_close_to_fp32(encoder):
     plain_metrics = plain.update_model(batch)
     for key in ("model/kl", "model/image_nll", "model/reward_nll", "model/alignment", "model/contact"):
         assert fast_metrics[key] == pytest.approx(plain_metrics[key], rel=0.02, abs=1e-3), key
+
+
+@pytest.mark.parametrize("encoder", ["fusion", "concat", "poe", "fusion_seed"])
+def test_nhwc_conv_activations_match_nchw(encoder):
+    fast, plain = _pair(encoder=encoder, ac_windows_per_sequence=1, ac_windows_from_model_batch=False)
+    run_convs_in_nchw(plain)
+    batch = random_batch(fast.config, 3, A, K, generator=torch.Generator().manual_seed(0))
+    seen = []
+    fast.encoder.conv.net[0].register_forward_hook(lambda m, inputs, out: seen.append(inputs[0]))
+    plain.encoder.conv.net[0].register_forward_hook(lambda m, inputs, out: seen.append(inputs[0]))
+    got, expected = (_model_loss_and_encoder_grads(slac, batch) for slac in (fast, plain))
+    assert seen[0].is_contiguous(memory_format=torch.channels_last) and seen[-1].is_contiguous()
+    for name, grad in got.items():
+        torch.testing.assert_close(grad, expected[name], rtol=1e-4, atol=1e-6, msg=name)
+    z = torch.randn(2, 3, fast.config.z1_dim + fast.config.z2_dim)
+    with torch.no_grad():
+        torch.testing.assert_close(fast.latent.decoder(z), plain.latent.decoder(z), rtol=1e-4, atol=1e-5)
+    fast.update_model(batch)
+    assert all(p.is_contiguous() for p in fast.parameters())
+    assert all(t.is_contiguous() for state in fast.optimizers["model"].state.values() for t in state.values())
 
 
 def test_precision_is_a_run_time_choice_not_a_config_field():

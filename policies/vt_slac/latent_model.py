@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vt_slac.config import SlacConfig
-from vt_slac.encoders.base import LEAKY_SLOPE
+from vt_slac.encoders.base import LEAKY_SLOPE, conv_layout
 
 STD_EPS = 1e-5
 
@@ -90,11 +90,12 @@ class ImageDecoder(nn.Module):
             if i < len(channels) - 1:  # no activation on the RGB mean
                 layers.append(nn.LeakyReLU(LEAKY_SLOPE))
         self.net = nn.Sequential(*layers)
+        self.nhwc_on_cpu = True  # see encoders.base.conv_layout
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         lead = z.shape[:-1]
         x = F.leaky_relu(self.linear(z.reshape(-1, z.shape[-1])), LEAKY_SLOPE).view(-1, *self.first_shape)
-        out = self.net(x)
+        out = self.net(conv_layout(x, self.nhwc_on_cpu))
         return out.reshape(*lead, *out.shape[1:])
 
 

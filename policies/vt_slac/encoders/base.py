@@ -14,6 +14,24 @@ def conv_output_size(size: int, kernel: int, stride: int, padding: int) -> int:
     return (size + 2 * padding - kernel) // stride + 1
 
 
+def conv_layout(x: torch.Tensor, nhwc_on_cpu: bool = True) -> torch.Tensor:
+    """The input of a conv stack in the layout it runs fastest in: channels-last (NHWC) on CPU, where oneDNN's
+    convolutions and their backward are faster on it (``--against layout=nchw`` of benchmarks/slac_update.py);
+    as it is on other devices (not measured there). Only the activations change layout: the weights, so their
+    gradients and optimizer state, stay contiguous NCHW (safetensors, which LeRobot saves them with, needs that).
+    ``nhwc_on_cpu=False``: NCHW everywhere, the reference the tests and the benchmark compare with."""
+    if nhwc_on_cpu and x.device.type == "cpu":
+        return x.contiguous(memory_format=torch.channels_last)
+    return x
+
+
+def run_convs_in_nchw(module: nn.Module) -> None:
+    """Every conv stack in ``module`` (``ConvTrunk``, the image decoder) runs NCHW on every device from now on."""
+    for m in module.modules():
+        if hasattr(m, "nhwc_on_cpu"):
+            m.nhwc_on_cpu = False
+
+
 class ConvTrunk(nn.Module):
     """6x6 stride-2 convolutions with LeakyReLU(0.2), optionally a last 3x3 stride-2 one; flattened.
 
@@ -37,10 +55,12 @@ class ConvTrunk(nn.Module):
             raise ValueError(f"image_size={image_size} is too small for {len(layers) // 2} stride-2 convolutions")
         self.net = nn.Sequential(*layers)
         self.out_dim = in_channels * size * size
+        self.nhwc_on_cpu = True  # see conv_layout
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         """(N, 3, H, W) float -> (N, out_dim)."""
-        return self.net(images).flatten(1)
+        # reshape, not view: a channels-last map is not contiguous in NCHW order
+        return self.net(conv_layout(images, self.nhwc_on_cpu)).reshape(images.shape[0], -1)
 
 
 def scale_wrench(wrench: torch.Tensor, force_normalization: float) -> torch.Tensor:
