@@ -276,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
             "mflops_per_frame": round(forward_mflops_per_frame(fast), 2),
             "update_gflop": round(update_gflop(fast, replay), 3),
         }
-        row["floor_s"] = round(row["update_gflop"] / peak, 4)
+        row["floor_s"] = float(f"{row['update_gflop'] / peak:.3g}")  # 3 significant digits: tiny at tiny sizes
         row["bf16_matmul_gflops"] = round(peak, 1)
         row["bf16_matmul_gflops_4096"] = round(square, 1)
         other = next((key for key in wall if key != "fast"), None)  # "plain", "against" or none
