@@ -3,12 +3,13 @@
 Runs the training of ``tests/test_learning_toy.py`` (the very function the test calls) for each seed, on one
 thread as the test does, and prints one JSON line per seed and, last, a summary object (margins, mean, std, min)
 that is also written to ``results/toy_learning_margin.json``. The test asserts a margin far below the minimum:
-    uv run python benchmarks/toy_learning_margin.py --seeds 0 1 2 3
+    uv run python benchmarks/toy_learning_margin.py --seeds 0 1 2 3 --jobs 2
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import statistics
 import sys
@@ -24,19 +25,24 @@ import test_learning_toy as toy  # noqa: E402
 from results_file import write_result  # noqa: E402
 
 
+def run_seed(seed: int) -> dict:
+    torch.set_num_threads(1)  # as the test
+    start = time.perf_counter()
+    random_return, learned_return = toy.train(seed)
+    return {"seed": seed, "random_return": round(random_return, 2), "learned_return": round(learned_return, 2),
+            "margin": round(learned_return - random_return, 2), "seconds": round(time.perf_counter() - start, 1)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    parser.add_argument("--jobs", type=int, default=1, help="seeds trained at once, one process each")
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
     runs = []
-    for seed in args.seeds:
-        start = time.perf_counter()
-        random_return, learned_return = toy.train(seed)
-        runs.append({"seed": seed, "random_return": round(random_return, 2), "learned_return": round(learned_return, 2),
-                     "margin": round(learned_return - random_return, 2),
-                     "seconds": round(time.perf_counter() - start, 1)})
-        print(json.dumps(runs[-1]), flush=True)
+    with concurrent.futures.ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        for run in pool.map(run_seed, args.seeds):
+            runs.append(run)
+            print(json.dumps(run), flush=True)
     margins = [run["margin"] for run in runs]
     summary = {"runs": runs, "asserted_margin": toy.MARGIN, "margin_mean": round(statistics.mean(margins), 2),
                "margin_std": round(statistics.stdev(margins), 2) if len(margins) > 1 else 0.0,

@@ -31,7 +31,7 @@ def toy_config() -> SlacConfig:
         encoder="fusion", image_size=SIZE, seq_len=4, feature_dim=64, z1_dim=16, z2_dim=64, latent_hidden_dim=128,
         decoder_channels=(32, 16, 8), conv_channels=(8, 16, 16), image_feature_dim=64, lstm_hidden_dim=16,
         ac_hidden_dim=128, model_batch_size=16, ac_batch_size=64, ac_windows_per_sequence=4, lr_model=1e-3,
-        gamma=0.9, bf16_autocast=False, channels_last=False)
+        gamma=0.9)
 
 
 def make_env() -> ToyReachEnv:
@@ -60,7 +60,7 @@ def train(seed: int) -> tuple[float, float]:
     rng = np.random.default_rng(seed)
     env, config = make_env(), toy_config()
     action_dim = env.action_space.shape[0]
-    slac = SLAC(config, action_dim, HISTORY)
+    slac = SLAC(config, action_dim, HISTORY, precision="fp32")
     replay = SequenceReplay(TOTAL_STEPS + 200, (3, SIZE, SIZE), action_dim, HISTORY, config.seq_len, seed=seed)
     history = ObservationHistory(config.seq_len, action_dim)
     generator = torch.Generator().manual_seed(seed)
