@@ -95,9 +95,6 @@ class VTSlacPolicy(PreTrainedPolicy):
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """config.json + model.safetensors, plus the (stateless) processors, so that `lerobot-eval` and
         `make_pre_post_processors(pretrained_path=...)` accept any saved policy, not only lerobot-train's."""
-        if state_dict is None:
-            # channels_last conv weights (SlacConfig.channels_last) are not contiguous, which safetensors rejects
-            state_dict = {name: tensor.contiguous() for name, tensor in self.state_dict().items()}
         super()._save_pretrained(save_directory, state_dict=state_dict)
         from lerobot_policy_vt_slac.processor_vt_slac import make_vt_slac_pre_post_processors
 
@@ -109,7 +106,7 @@ class VTSlacPolicy(PreTrainedPolicy):
         """Always strict, whatever `strict` says (LeRobot's `from_pretrained` and lerobot-eval pass False): a
         checkpoint of another encoder or size must not half-load. Raises `CheckpointMismatchError` naming the
         missing, unexpected and reshaped tensors."""
-        # safetensors' load_model rejects the module's channels_last weights too; copying via load_state_dict does not
+        # read the tensors first, so that a mismatch is reported whole before anything is copied into the model
         state = load_file(model_file, device=resolve_safetensors_device(map_location))
         missing, unexpected, reshaped = compare_state_dict(model, {k: tuple(v.shape) for k, v in state.items()})
         if missing or unexpected or reshaped:
