@@ -7,8 +7,9 @@ Short episodes and a large goal give the policy many goals to learn from in few 
 images, S = 4, narrow networks) keep it to a few minutes on 2 CPU cores; the seed is fixed.
 
 The margin is measured on paired episodes (the same 50 goals for the random and the learned policy). On an Intel
-Xeon with AMX, seeds 0-3 gave margins of 16.4, 13.1, 9.6 and 14.8 (mean 13.5, std 2.9): the asserted MARGIN of 6
-lies below every seed, so neither another seed's luck nor another CPU's rounding (which moved the old 50-step
+Xeon with AMX, seeds 0-3 gave margins of 18.6, 14.4, 9.5 and 14.4 (mean 14.2, std 3.7;
+`uv run python benchmarks/toy_learning_margin.py --jobs 2`, results/toy_learning_margin.json): the asserted MARGIN
+of 6 lies below every seed, so neither another seed's luck nor another CPU's rounding (which moved the old 50-step
 test by 3.4 points between an AMD EPYC and this Xeon) can erase it, while a random policy (std of the paired mean
 difference about 2) cannot reach it.
 """
