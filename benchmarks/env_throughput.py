@@ -5,9 +5,11 @@
 Measures, in one run:
   * each task (``vt_robosuite/<Task>-v0`` through ``gym.make``, random actions, resets included when episodes end);
   * robosuite's own ``Door`` with its default camera pipeline (``use_camera_obs=True``, ``agentview`` at 84x84,
-    default offscreen renderer settings), the same OSC_POSITION controller and 20 Hz control rate;
+    default offscreen renderer settings), the same OSC_POSITION controller and the same control rate (5 Hz;
+    robosuite's own 2 ms physics step, so 100 physics steps per control step against our 50 of 4 ms);
   * ``gymnasium.vector.AsyncVectorEnv`` of 2 DoorOpen envs, each worker pinned to its own core, against one env.
-Last line: one JSON object with the figures and the ratios.
+Last line: one JSON object with the figures and the ratios; also written to results/env_throughput.json (with the
+commit, machine, library versions and command).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from results_file import write_result
 
 # The original PyBullet MiniTouch benchmark (as modified for the Visuo-Tactile Transformer), measured on this
 # 2-core machine when the issue was filed; quoted, not re-measured here.
@@ -57,7 +60,7 @@ def bench_task(task_id: str, steps: int, warmup: int = 20, seed: int = 0) -> flo
 def bench_robosuite_door(steps: int, warmup: int = 5, seed: int = 0) -> float:
     import robosuite
 
-    from vt_robosuite.envs.base import osc_position_config
+    from vt_robosuite.envs.base import CONTROL_FREQ, osc_position_config
 
     env = robosuite.make(
         "Door",
@@ -69,7 +72,7 @@ def bench_robosuite_door(steps: int, warmup: int = 5, seed: int = 0) -> float:
         camera_widths=84,
         has_renderer=False,
         has_offscreen_renderer=True,
-        control_freq=20,
+        control_freq=CONTROL_FREQ,
         ignore_done=True,
         seed=seed,
     )
@@ -140,9 +143,9 @@ def main() -> None:
     base = bench_robosuite_door(args.baseline_steps)
     out["robosuite_Door_default_camera"] = round(base, 1)
     print(f"{'robosuite Door':18s} {base:7.1f} steps/s  (1 core, default camera pipeline at 84x84)", flush=True)
-    if "DoorOpen-v0" in out:
-        out["ratio_DoorOpen"] = round(out["DoorOpen-v0"] / base, 2)
-        print(f"ratio DoorOpen-v0 / robosuite Door: {out['ratio_DoorOpen']:.2f}x")
+    for task_id in args.tasks:
+        out[f"ratio_{task_id.split('-')[0]}"] = round(out[task_id] / base, 2)
+        print(f"ratio {task_id} / robosuite Door: {out[task_id] / base:.2f}x")
     for task_id, pb in PYBULLET_STEPS_PER_S.items():
         if task_id in out:
             print(f"{task_id} vs the original PyBullet benchmark ({pb:g} steps/s, quoted): {out[task_id] / pb:.1f}x")
@@ -158,6 +161,7 @@ def main() -> None:
         out["vector2_speedup"] = round(vec / single, 2)
         print(f"AsyncVectorEnv(2) DoorOpen-v0: {vec:.1f} env steps/s = {out['vector2_speedup']:.2f}x one env "
               "(medians of 3 runs)", flush=True)
+    write_result("env_throughput", out)
     print(json.dumps(out))
 
 

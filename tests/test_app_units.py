@@ -55,7 +55,7 @@ def test_unavailable_device_and_missing_wandb_are_usage_errors(capsys, tmp_path,
 def test_every_encoder_builds_under_every_preset_and_bad_core_fields_are_usage_errors(capsys, tmp_path):
     from vt_slac import SlacConfig
 
-    for preset in ("cpu-quick", "paper"):
+    for preset in ("cpu-quick", "cpu-learn", "paper"):
         for encoder in ("fusion", "vtt", "poe", "concat"):
             config = build_run_config("DoorOpen-v0", encoder, 0, preset, "cpu")
             SlacConfig.from_dict(dict(config.slac))  # the core accepts what the app resolved
@@ -233,3 +233,13 @@ def test_video_draws_the_wrench_beside_the_image(tmp_path):
     for name in ("ep.mp4", "ep.gif"):
         path = write_video(video, tmp_path / name, fps=20)
         assert path.name == name and len(iio.imread(path, index=None)) == 6
+
+
+def test_cpu_learn_schedule_keeps_the_whole_run_and_updates_every_step():
+    from vt_robosuite.app.presets import make_schedule
+
+    s = make_schedule("cpu-learn", "DoorOpen-v0")
+    assert s.replay_capacity >= s.total_env_steps  # nothing collected is evicted
+    assert s.update_every == 1 and s.model_updates_per_round == 1 and s.actor_critic_updates_per_round == 1
+    assert s.initial_random_steps == 10_000 and s.pretrain_model_updates >= 1_000
+    assert s.slac_overrides["model_batch_size"] >= 16

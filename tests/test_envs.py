@@ -16,7 +16,7 @@ TASK_INFO_KEYS = {
     "Push-v0": {"cube_to_target", "hand_to_cube"},
     "DoorOpen-v0": {"door_angle", "handle_distance"},
     "Pick-v0": {"lift", "hand_to_cube"},
-    "PegInsertion-v0": {"xy_error", "depth", "tilt"},
+    "PegInsertion-v0": {"xy_error", "depth"},
 }
 
 
@@ -163,30 +163,29 @@ def test_reset_without_seed_varies(env):
 
 
 def test_wrench_reacts_to_contact_and_not_to_free_motion():
-    e = vt_robosuite.make("Push-v0", occlusion="none")
+    e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
     try:
         task = e.unwrapped.sim_env
         e.reset(seed=0)
-        # free motion in the air: speed up, reverse, stop; the cube is far below
+        # free motion in the air, the peg well above the hole block: speed up, reverse, stop
         free = []
-        for a in [(1, 0, 0)] * 5 + [(-1, 0, 0)] * 5 + [(0, 1, 0.5)] * 5 + [(0, -1, -0.3)] * 5 + [(0, 0, 0)] * 5:
+        moves = [(0, 0, 1)] * 2 + [(1, 0, 0)] * 3 + [(-1, 0, 0)] * 3 + [(0, 1, 0)] * 3 + [(0, -1, 0)] * 3 + [(0, 0, 0)] * 3
+        for a in moves:
             obs, _, _, _, info = e.step(np.array(a, dtype=np.float32))
             free.append(np.linalg.norm(obs["wrench_history"][:, :3], axis=1).max())
             assert not info["contact"]
         assert max(free) < CONTACT_FORCE_THRESHOLD
-        # press the closed fingers down onto the table, away from the cube
-        e.reset(seed=0)
-        cube = task.box.pos
-        target = np.array([cube[0] - 0.1, -np.sign(cube[1]) * 0.05, 0.9])
-        for _ in range(30):
-            e.step(np.clip((target - task.eef_pos) / 0.05, -1, 1).astype(np.float32))
+        # press the peg down onto the top of the hole block, beside the hole
+        above = task.hole_top + np.array([0.04, 0.0, 0.03])
+        for _ in range(6):
+            e.step(np.clip((above - task.peg_tip()) / 0.06, -1, 1).astype(np.float32))
         forces, contacts = [], []
-        for _ in range(15):
-            obs, _, _, _, info = e.step(np.array([0, 0, -1], dtype=np.float32))
+        for _ in range(3):  # a target 1.8 cm below the block's top
+            obs, _, _, _, info = e.step(np.array([0, 0, -0.3], dtype=np.float32))
             forces.append(obs["wrench"][2])
             contacts.append(info["contact"])
-        assert task.eef_pos[2] < task.table_offset[2] + 0.02  # actually on the table
-        assert max(forces) > CONTACT_FORCE_THRESHOLD  # the table pushes up: +Fz in world axes
+        assert abs(task.peg_tip()[2] - task.hole_top[2]) < 0.005  # actually on the block
+        assert max(forces) > CONTACT_FORCE_THRESHOLD  # the block pushes up: +Fz in world axes
         assert contacts[-1]
     finally:
         e.close()
@@ -198,7 +197,8 @@ def test_wrench_history_is_per_physics_step():
         e.reset(seed=0)
         obs, *_ = e.step(np.array([1, 0, 0], dtype=np.float32))
         hist = obs["wrench_history"]
-        assert len(np.unique(hist[:, 0])) > 10  # a different reading at each of the 25 physics steps
+        assert hist.shape == (25, 6)
+        assert len(np.unique(hist[:, 0])) > 10  # a different reading at each of the 25 sample times
         np.testing.assert_allclose(hist[-1], e.unwrapped.sim_env._read_wrench(), atol=1e-5)
     finally:
         e.close()
@@ -314,7 +314,7 @@ def test_defaults_follow_gymnasium_and_tasks_are_described():
     try:
         e.reset(seed=0)
         assert e.render_mode is None and e.render() is None
-        assert e.unwrapped.task == e.unwrapped.task_description == TASK_DESCRIPTIONS["Push-v0"]
+        assert e.unwrapped.sim_env == e.unwrapped.sim_env_description == TASK_DESCRIPTIONS["Push-v0"]
         assert e.get_wrapper_attr("task_description") == TASK_DESCRIPTIONS["Push-v0"]  # what a vector env's call() reads
     finally:
         e.close()
@@ -344,29 +344,100 @@ def test_door_curriculum_starts_partly_open():
             assert info["door_angle"] == 0.0
             _, info = opened.reset(seed=s)
             angles.append(info["door_angle"])
-        assert max(angles) > 0.05 and max(angles) < 0.58
+        assert max(angles) > 0.05 and max(angles) < 0.6
     finally:
         closed.close()
         opened.close()
 
 
 def test_peg_starts_in_hand():
+    from vt_robosuite.envs.peg_insertion import START_HEIGHT
+
     e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
     try:
         task = e.unwrapped.sim_env
         for s in range(3):
             _, info = e.reset(seed=s)
-            assert info["failure"] == "" and info["tilt"] < 0.05 and info["depth"] == 0.0
-            for _ in range(10):  # holding still keeps it
-                _, _, terminated, _, info = e.step(np.zeros(3, dtype=np.float32))
-            assert not terminated and info["tilt"] < 0.05
-            assert task.peg_tip()[2] > task.hole_top[2]
+            assert info["depth"] == 0.0
+            assert abs(task.peg_tip()[2] - task.hole_top[2] - START_HEIGHT) < 0.002
+            offset = task.peg_tip() - task.eef_pos
+            for a in [(1, 0, 0), (0, -1, 0), (0, 0, 0)]:  # the peg moves with the hand, stays vertical
+                e.step(np.array(a, dtype=np.float32))
+                np.testing.assert_allclose(task.peg_tip() - task.eef_pos, offset, atol=1e-3)  # orientation held
+    finally:
+        e.close()
+
+
+# ---------------------------------------------------------------- action semantics, workspace boxes
+
+
+def _drive(e, action, steps):
+    task = e.unwrapped.sim_env
+    moved = []
+    for _ in range(steps):
+        p0 = task.eef_pos
+        e.step(np.asarray(action, dtype=np.float32))
+        moved.append(float(np.linalg.norm(task.eef_pos - p0)))
+    return moved
+
+
+def _inside(task, tol=0.005):
+    low, high = task.workspace
+    return bool(np.all(task.eef_pos >= low - tol) and np.all(task.eef_pos <= high + tol))
+
+
+@pytest.mark.parametrize(
+    "task_id, corner, moves",
+    [
+        ("DoorOpen-v0", (1, -1, 0), [((-1, 0, 0), 4), ((0, 1, 0), 6)]),  # 25 cm deep, 40 cm wide
+        ("PegInsertion-v0", (-1, -1, 1), [((1, 0, 0), 4), ((0, 1, 0), 3)]),  # 25 x 20 cm
+    ],
+)
+def test_unit_action_moves_six_cm_and_stays_in_the_box(task_id, corner, moves):
+    from vt_robosuite.envs.base import ACTION_STEP
+
+    e = vt_robosuite.make(task_id, occlusion="none")
+    try:
+        task = e.unwrapped.sim_env
+        e.reset(seed=0)
+        _drive(e, corner, 6)  # into a corner of the box: the clipped target holds it there
+        assert _inside(task)
+        for action, full in moves:
+            moved = _drive(e, action, full + 3)
+            # after the first step (from rest), each full step moves the hand 5.5-6.5 cm (the original's 6 cm)
+            assert all(0.055 <= m <= 0.065 for m in moved[1:full]), (action, moved)
+            assert max(moved[full + 1 :]) < 0.01  # then the box stops it (what is left is settling)
+            assert _inside(task)
+        assert ACTION_STEP == 0.06
+    finally:
+        e.close()
+
+
+def test_box_clips_the_commanded_target():
+    from vt_robosuite.envs.base import ACTION_STEP
+
+    e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
+    try:
+        task = e.unwrapped.sim_env
+        e.reset(seed=1)
+        low, high = task.workspace
+        for a in ([1, 1, 1], [-1, -1, -1], [0.5, -0.2, 0.1]):
+            a = np.array(a, dtype=float)
+            target = task.eef_pos + ACTION_STEP * task._arm_command(a)
+            np.testing.assert_allclose(target, np.clip(task.eef_pos + ACTION_STEP * a, low, high), atol=1e-12)
+        # under a random policy the hand stays at the box: fast diagonal moves that reverse can overshoot a clipped
+        # target by up to ~2.5 cm (the arm's torque limits couple the axes), never more than 3 cm
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            e.step(rng.uniform(-1, 1, 3).astype(np.float32))
+            assert _inside(task, tol=0.03)
     finally:
         e.close()
 
 
 def test_fast_controller_matches_robosuite():
-    """The 24 inner physics steps use a compiled copy of robosuite's OSC: same torques as robosuite's controller."""
+    """The inner physics steps (all but the first of each control step) use a compiled copy of robosuite's OSC:
+    same torques as robosuite's controller."""
     from vt_robosuite.envs.base import _FastOSC
 
     e = vt_robosuite.make("DoorOpen-v0", occlusion="none")

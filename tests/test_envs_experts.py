@@ -70,3 +70,10 @@ def test_expert_works_on_the_robosuite_task_too():
         assert info["is_success"]
     finally:
         env.close()
+
+
+def test_expert_action_scale_is_the_envs():
+    from vt_robosuite.envs import experts
+    from vt_robosuite.envs.base import ACTION_STEP
+
+    assert experts.ACTION_STEP == ACTION_STEP

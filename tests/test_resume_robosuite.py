@@ -42,7 +42,9 @@ def test_np_random_state_fixes_the_next_robosuite_episode():
         second.close()
 
 
-# DoorOpen episodes are 200 steps: a checkpoint at 200 falls between episodes (a resume there replays the run).
+# Random DoorOpen episodes often succeed before their 200-step limit; with seed 3 the first one runs all 200 steps,
+# so the checkpoint at 200 falls between episodes (a resume there replays the run).
+SEED = "3"
 TINY_DOOR = [
     "camera_size=32", "model_batch_size=4", "ac_batch_size=16", "ac_windows_per_sequence=4", "seq_len=4",
     "feature_dim=16", "z1_dim=8", "z2_dim=16", "latent_hidden_dim=32", "image_feature_dim=32", "ac_hidden_dim=32",
@@ -54,7 +56,7 @@ TINY_DOOR = [
 
 def _train(*args: str) -> int:
     sets = [arg for item in TINY_DOOR for arg in ("--set", item)]
-    return main(["train", "--task", "DoorOpen-v0", "--no-progress", "--threads", "1", *sets, *args])
+    return main(["train", "--task", "DoorOpen-v0", "--seed", SEED, "--no-progress", "--threads", "1", *sets, *args])
 
 
 def _episodes(run_dir) -> list[dict]:
@@ -71,7 +73,7 @@ def test_door_open_resume_is_bit_exact(tmp_path):
     straight = tmp_path / "straight"
     assert _train("--out", str(straight), "--steps", "400") == 0
     expected = _episodes(straight)
-    assert len(expected) == 2
+    assert len(expected) >= 2 and expected[0]["env_steps"] == "200"
     for attempt in ("a", "b"):
         resumed = tmp_path / f"resumed_{attempt}"
         shutil.copytree(first_half, resumed)

@@ -68,7 +68,27 @@ def _cpu_quick(task: str) -> Schedule:
     )
 
 
-PRESETS = {"cpu-quick": _cpu_quick, "paper": _paper}
+def _cpu_learn(task: str) -> Schedule:
+    # The schedule for learning curves on a CPU (hours, not the 15-minute main job): the original's 10k random
+    # warm-up steps, a few thousand model pre-training updates, then one model and one actor-critic update per env
+    # step, up to 30k env steps. The replay holds the whole run (nothing is evicted); model batches of 16 distinct
+    # sequences (128 actor-critic windows cut from them) at 64 px keep an update affordable on CPU.
+    return Schedule(
+        total_env_steps=30_000,
+        initial_random_steps=10_000,
+        pretrain_model_updates=3_000,
+        update_every=1,
+        eval_every_episodes=10,
+        eval_episodes=10,
+        baseline_episodes=10,
+        checkpoint_every_steps=2_500,
+        replay_capacity=30_000,
+        camera_size=64,
+        slac_overrides={"model_batch_size": 16, "ac_batch_size": 128, "vtt_patch_size": 16},
+    )
+
+
+PRESETS = {"cpu-quick": _cpu_quick, "cpu-learn": _cpu_learn, "paper": _paper}
 
 
 def make_schedule(preset: str, task: str) -> Schedule:

@@ -1,31 +1,40 @@
 """Shared machinery of the visuo-tactile robosuite tasks.
 
 ``VTManipulationEnv`` is a robosuite ``ManipulationEnv`` (one Panda on a table, robosuite's OSC_POSITION controller at
-20 Hz, 25 physics steps of 2 ms per control step) that adds what the four tasks share:
+5 Hz, 50 physics steps of 4 ms per control step) that adds what the four tasks share:
 
-* **Wrist F/T at physics rate.** ``step`` runs robosuite's physics loop itself and reads the Panda's wrist sensors
-  (``gripper0_right_force_ee`` / ``gripper0_right_torque_ee``, site ``gripper0_right_ft_frame``) after every
-  ``sim.step``, giving ``wrench_history`` (K = 25, 6) and ``wrench`` (its last row).
+* **Action semantics of the original benchmark.** 1.0 on an axis is a target ``ACTION_STEP`` = 6 cm from the hand,
+  clipped into the task's workspace box (``_workspace``), and the step reaches it: robosuite's OSC with stiffness
+  ``OSC_KP`` = 1200 and damping ratio ``OSC_DAMPING_RATIO`` = 1.3 moves the hand 5.5-6.5 cm per 0.2 s step (in x
+  and y; about 5.2 cm going down) under a constant unit action.
+  robosuite's default (20 Hz, stiffness 150) moves it about 1.2 cm; at 5 Hz with robosuite's 2 ms physics step the
+  step costs 100 physics steps and the env falls under 100 steps/s, so the physics step is 4 ms.
+* **Wrist F/T within the step.** ``step`` runs robosuite's physics loop itself and reads the Panda's wrist sensors
+  (``gripper0_right_force_ee`` / ``gripper0_right_torque_ee``, site ``gripper0_right_ft_frame``) at every second
+  physics step, giving ``wrench_history`` (K = ``WRENCH_SAMPLES`` = 25 rows, 6): row j is the wrench at the start
+  of physics step 2j + 1, t = (8 j + 4) ms into the step; ``wrench`` is its last row.
   *Frame and sign:* the wrench is the one the environment exerts on the hand (fingers included), at the sensor site,
   in **world axes** (x forward, y left, z up), with the static weight of the hand and fingers removed: at rest it
-  reads ~0; in free motion only inertial terms show (up to ~10 N for abrupt full-speed reversals); pressing the
-  fingers down onto the table gives Fz > 0. A held object's weight shows up, as on a real gravity-compensated
-  sensor. Gaussian noise (``force_noise_std`` N, ``torque_noise_std`` N m, default 0.5 and 0.02, as the benchmark's
-  "noisy touch") is added to every sample, drawn from the seeded episode generator.
-* **Contact flag.** ``info["contact"]``: the force magnitude exceeded ``CONTACT_FORCE_THRESHOLD`` = 15 N at some
-  physics step of the control step.
-* **Occluders**, see ``occluders.py``; **fast camera**, see ``rendering.py``.
-* **Fast control path.** The first physics step of each control step runs robosuite's own ``robot.control`` (goal
-  update, gripper, buffers); the other 24 run ``_FastOSC``, the same OSC_POSITION law (same functions
-  ``opspace_matrices``/``orientation_error``/``nullspace_torques``, same gains and goal) without robosuite's
-  per-call bookkeeping. ``tests/test_envs_physics.py`` checks it gives the same torques as robosuite's controller.
+  reads ~0; in free motion only inertial terms show; pressing down onto a surface gives Fz > 0. A held object's
+  weight shows up, as on a real gravity-compensated sensor. Gaussian noise (``force_noise_std`` N,
+  ``torque_noise_std`` N m, default 0: the original's touch is noise-free; 0.5 and 0.02 are the "noisy touch"
+  condition) is added to every sample, drawn from the seeded episode generator.
+* **Contact flag.** ``info["contact"]``: the force magnitude exceeded ``CONTACT_FORCE_THRESHOLD`` = 15 N in some
+  row of ``wrench_history``.
+* **Occluders**, see ``occluders.py`` (default none); **fast camera**, see ``rendering.py``.
+* **Fast control path.** The first physics step of each control step runs robosuite's own goal update
+  (``set_goal``, gripper); the other 49 run ``_FastOSC``, the same OSC_POSITION law (robosuite's
+  ``orientation_error``/``nullspace_torques``, its operational-space matrices with plain inverses for its
+  pseudo-inverses, same gains and goal) without robosuite's per-call bookkeeping. ``tests/test_envs.py`` checks it
+  gives the same torques as robosuite's controller.
 * **Fast, seeded resets.** ``hard_reset=False`` (the model is built once; per-episode randomization edits the live
   model), every random draw comes from ``self.rng`` (reseeded by ``reset(seed=...)``), so the same seed and actions
   give byte-identical observations.
 
 Subclasses implement robosuite's hooks: ``_load_task(arena)`` (objects and extra XML, returns MujocoObjects),
-``_setup_references``, ``_randomize_episode`` (placement, colours, masses), ``reward``, ``_check_success``,
-``_task_info`` and optionally ``_check_failure`` (early termination).
+``_setup_references``, ``_randomize_episode`` (placement, colours, masses), ``_workspace`` and ``_sample_start``
+(box and start pose), ``reward``, ``_check_success``, ``_task_info`` and optionally ``_edit_model``,
+``_after_robot_placed``, ``_arm_command`` and ``_check_failure`` (early termination).
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ from robosuite.controllers import load_part_controller_config
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
-from robosuite.utils.control_utils import nullspace_torques, opspace_matrices, orientation_error
+from robosuite.utils.control_utils import nullspace_torques, orientation_error
 
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
 from vt_robosuite.envs.rendering import HIDDEN_GROUP, OBS_GROUPS, VIDEO_GROUPS, FastCamera
@@ -53,7 +62,16 @@ except ImportError:  # pragma: no cover - numba is optional for robosuite
 
 CONTACT_FORCE_THRESHOLD = 15.0  # N
 SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original benchmark's scale)
-CONTROL_FREQ = 20  # Hz
+#: Control scheme (see the module docstring): 5 Hz control, 4 ms physics steps, 50 physics steps per control step.
+CONTROL_FREQ = 5  # Hz
+PHYSICS_TIMESTEP = 0.004  # s
+#: 1.0 on an axis = a target this far from the hand (m), the original benchmark's step
+ACTION_STEP = 0.06
+#: OSC stiffness and damping ratio (robosuite's defaults: 150 and 1): the hand covers ACTION_STEP within one 0.2 s step
+OSC_KP = 1200.0
+OSC_DAMPING_RATIO = 1.3  # over-damped a little: the hand carries less speed into the next step
+#: wrist wrench samples per control step (``wrench_history`` rows), spread evenly over the physics steps
+WRENCH_SAMPLES = 25
 TASK_CAMERA = "vt_taskview"
 ROBOT_PROXY_GROUP = 2  # robot collision geoms, drawn in observations
 ROBOT_VISUAL_GROUP = 3  # robot visual meshes, drawn only in render() frames
@@ -65,8 +83,13 @@ _PANDA_DARK = np.array([0.25, 0.25, 0.27, 1.0])
 
 
 def osc_position_config() -> dict:
-    """robosuite's OSC_POSITION part controller (delta xyz in [-1, 1] -> +-5 cm goal steps) + Panda gripper."""
+    """robosuite's OSC_POSITION part controller (delta xyz in [-1, 1] -> +-ACTION_STEP goal offsets, stiffness
+    OSC_KP, damping ratio OSC_DAMPING_RATIO) + Panda gripper."""
     cfg = load_part_controller_config(default_controller="OSC_POSITION")
+    cfg["kp"] = OSC_KP
+    cfg["damping_ratio"] = OSC_DAMPING_RATIO
+    cfg["output_max"] = [ACTION_STEP] * 3
+    cfg["output_min"] = [-ACTION_STEP] * 3
     cfg["gripper"] = {"type": "GRIP"}
     return {"type": "BASIC", "body_parts": {"right": cfg}}
 
@@ -88,6 +111,10 @@ def lookat_quat(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
 def _osc_torques(jacp, jacr, M, qvel, qpos, bias, ref_pos, ref_ori, P, i0, i1):
     """robosuite OSC (uncoupled position/orientation, fixed impedance) torques for the dofs ``i0:i1``.
 
+    robosuite's ``opspace_matrices`` inverts J M^-1 J^T and its two diagonal blocks with SVD pseudo-inverses; here
+    they are plain inverses (the same matrices, 1e-14 apart: in the workspace boxes the arm is far from singular,
+    and a test compares with robosuite's controller), which halves the cost of the 49 inner physics steps.
+
     ``P`` packs what is constant within a control step: desired world position (3), desired world orientation (9,
     row-major), kp (6), kd (6), nullspace posture (n), torque limits low (n) and high (n)."""
     n = i1 - i0
@@ -107,7 +134,12 @@ def _osc_torques(jacp, jacr, M, qvel, qpos, bias, ref_pos, ref_ori, P, i0, i1):
     ori_error = orientation_error(desired_ori, np.ascontiguousarray(ref_ori).reshape(3, 3))
     desired_force = (desired_pos - ref_pos) * kp[0:3] + (-ref_pos_vel) * kd[0:3]
     desired_torque = ori_error * kp[3:6] + (-ref_ori_vel) * kd[3:6]
-    _, lambda_pos, lambda_ori, nullspace = opspace_matrices(mass, J_full, J_pos, J_ori)
+    mass_inv = np.linalg.inv(mass)
+    lambda_full_inv = J_full @ mass_inv @ J_full.T  # its diagonal blocks are J_pos M^-1 J_pos^T, J_ori M^-1 J_ori^T
+    lambda_full = np.linalg.inv(lambda_full_inv)
+    lambda_pos = np.linalg.inv(np.ascontiguousarray(lambda_full_inv[:3, :3]))
+    lambda_ori = np.linalg.inv(np.ascontiguousarray(lambda_full_inv[3:, 3:]))
+    nullspace = np.eye(n) - (mass_inv @ J_full.T @ lambda_full) @ J_full
     wrench = np.concatenate((lambda_pos @ desired_force, lambda_ori @ desired_torque))
     torques = J_full.T @ wrench + bias[i0:i1]
     torques = torques + nullspace_torques(
@@ -126,8 +158,8 @@ except ImportError:  # pragma: no cover
 
 class _FastOSC:
     """robosuite's OSC_POSITION ``run_controller`` (fixed base, fixed impedance, no interpolator), minus overhead:
-    the same control law (robosuite's ``opspace_matrices``/``orientation_error``/``nullspace_torques``, its gains,
-    goal and nullspace posture) compiled into one function. Call ``prepare()`` after each goal change."""
+    the same control law (robosuite's ``orientation_error``/``nullspace_torques``, its operational-space matrices,
+    gains, goal and nullspace posture) compiled into one function. Call ``prepare()`` after each goal change."""
 
     def __init__(self, env: "VTManipulationEnv", jit: bool = True):
         robot = env.robots[0]
@@ -199,9 +231,14 @@ class VTManipulationEnv(ManipulationEnv):
     #: render() camera (videos, docs images): ``None`` = the task camera
     video_camera_pos = None
     video_camera_target = None
-    #: starting end-effector position: a box (low, high) sampled per episode (world frame)
+    #: starting end-effector position: a box (low, high) sampled per episode (world frame); tasks may override
+    #: ``_sample_start``
     eef_start_low = (-0.12, -0.05, 0.95)
     eef_start_high = (-0.08, 0.05, 1.0)
+    #: workspace box (world frame, end-effector site): every commanded target is clipped into it; tasks may
+    #: override ``_workspace`` to place it relative to the episode's objects
+    workspace_low = (-0.3, -0.3, 0.82)
+    workspace_high = (0.2, 0.3, 1.2)
 
     def __init__(
         self,
@@ -209,8 +246,8 @@ class VTManipulationEnv(ManipulationEnv):
         camera_size: int = 84,
         curriculum: bool = False,
         render_size: int = 256,
-        force_noise_std: float = 0.5,
-        torque_noise_std: float = 0.02,
+        force_noise_std: float = 0.0,
+        torque_noise_std: float = 0.0,
         seed: int | None = None,
         lite_physics: bool = True,
         **kwargs,
@@ -247,6 +284,10 @@ class VTManipulationEnv(ManipulationEnv):
             **kwargs,
         )
 
+    def initialize_time(self, control_freq):
+        super().initialize_time(control_freq)
+        self.model_timestep = PHYSICS_TIMESTEP  # robosuite's is a global macro (2 ms); ours is set in the model too
+
     # ------------------------------------------------------------------ model
     def _load_model(self):
         super()._load_model()
@@ -272,6 +313,11 @@ class VTManipulationEnv(ManipulationEnv):
         self.model = ManipulationTask(
             mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots], mujoco_objects=objects
         )
+        self.model.root.find("option").set("timestep", str(PHYSICS_TIMESTEP))
+        self._edit_model(self.model)
+
+    def _edit_model(self, model) -> None:
+        """Hook: change the merged task model (e.g. attach a geom to the hand) before it is compiled."""
 
     def _load_task(self, arena) -> list:
         """Add the task's objects (returned, robosuite MujocoObjects) and any extra XML to ``arena``."""
@@ -357,7 +403,10 @@ class VTManipulationEnv(ManipulationEnv):
         self._arm_qpos = np.asarray(self.robots[0]._ref_joint_pos_indexes)
         self._occluders = Occluders(m._model)
         self._n_substeps = int(round(self.control_timestep / self.model_timestep))
-        k = self._n_substeps
+        if self._n_substeps % WRENCH_SAMPLES:
+            raise ValueError(f"{self._n_substeps} physics steps per control step do not split into {WRENCH_SAMPLES}")
+        self._sample_every = self._n_substeps // WRENCH_SAMPLES
+        k = WRENCH_SAMPLES
         self._raw_ft, self._raw_rot, self._raw_arm = np.zeros((k, 6)), np.zeros((k, 9)), np.zeros((k, 3))
         self._gravity = np.array(m._model.opt.gravity)
         if not getattr(self, "_culled", False):
@@ -383,8 +432,9 @@ class VTManipulationEnv(ManipulationEnv):
         super()._reset_internal()  # sim reset, robot to its init pose, controllers reset
         rng = self.rng
         self._randomize_episode(rng)
-        low, high = np.asarray(self.eef_start_low), np.asarray(self.eef_start_high)
-        self._move_eef_to(rng.uniform(low, high))
+        low, high = self._workspace()
+        self.workspace = (np.asarray(low, dtype=float), np.asarray(high, dtype=float))
+        self._move_eef_to(np.clip(self._sample_start(rng), *self.workspace))
         if not self.uses_gripper:  # start with the fingers where the fixed command holds them (no closing transient)
             closed = self.fixed_gripper > 0
             d = self.sim.data._data
@@ -406,6 +456,14 @@ class VTManipulationEnv(ManipulationEnv):
 
     def _randomize_episode(self, rng: np.random.Generator) -> None:
         """Per-episode randomization of the task (object placement, colours, masses): edit the live model."""
+
+    def _workspace(self) -> tuple:
+        """This episode's workspace box (low, high), world frame; called after ``_randomize_episode``."""
+        return self.workspace_low, self.workspace_high
+
+    def _sample_start(self, rng: np.random.Generator) -> np.ndarray:
+        """This episode's start position of the end effector (clipped into the workspace box)."""
+        return rng.uniform(np.asarray(self.eef_start_low), np.asarray(self.eef_start_high))
 
     def _after_robot_placed(self, rng: np.random.Generator) -> None:
         """Hook run after the arm is at its start pose (e.g. put a peg in the hand)."""
@@ -442,6 +500,10 @@ class VTManipulationEnv(ManipulationEnv):
 
     # ------------------------------------------------------------------ step
     @property
+    def wrench_history_length(self) -> int:
+        return WRENCH_SAMPLES
+
+    @property
     def task_action_dim(self) -> int:
         return 4 if self.uses_gripper else 3
 
@@ -460,6 +522,13 @@ class VTManipulationEnv(ManipulationEnv):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action of shape ({self.task_action_dim},) contains NaN or inf: {a.tolist()}")
         return np.clip(a, -1.0, 1.0)
+
+    def _arm_command(self, a: np.ndarray) -> np.ndarray:
+        """Policy action (x, y, z in [-1, 1]) -> the controller's delta command: the target ``eef + ACTION_STEP * a``
+        clipped into the workspace box, as an offset in action units (robosuite scales it by ACTION_STEP again)."""
+        eef = self.eef_pos
+        target = np.clip(eef + ACTION_STEP * a[:3], *self.workspace)
+        return (target - eef) / ACTION_STEP
 
     def _policy_step(self, full_action) -> None:
         """First physics step of a control step: robosuite's goal update for arm and gripper (``set_goal``), the
@@ -483,8 +552,9 @@ class VTManipulationEnv(ManipulationEnv):
                 self.sim.data.ctrl[idx] = np.clip(c.run_controller(), lo, hi)
 
     def _simulate(self, full_action) -> None:
-        """25 physics steps under one action, recording the wrist wrench after each into ``wrench_history``."""
-        sim, fast, n = self.sim, self._fast_osc, self._n_substeps
+        """The physics steps of one control step under one action; every ``_sample_every``-th one records the wrist
+        wrench into ``wrench_history`` (WRENCH_SAMPLES rows)."""
+        sim, fast, n, every = self.sim, self._fast_osc, self._n_substeps, self._sample_every
         d = sim.data._data
         raw, rot, arm = self._raw_ft, self._raw_rot, self._raw_arm
         fa, ta, site, body = self._force_adr, self._torque_adr, self._ft_site, self._ft_body
@@ -502,11 +572,14 @@ class VTManipulationEnv(ManipulationEnv):
                 sim.step2()
             else:
                 sim.step()
+            if (i + 1) % every:
+                continue
             # the sensors, site frame and hand COM all belong to the state before this step's integration
-            raw[i, :3] = d.sensordata[fa : fa + 3]
-            raw[i, 3:] = d.sensordata[ta : ta + 3]
-            rot[i] = d.site_xmat[site]
-            arm[i] = d.subtree_com[body] - d.site_xpos[site]
+            j = i // every
+            raw[j, :3] = d.sensordata[fa : fa + 3]
+            raw[j, 3:] = d.sensordata[ta : ta + 3]
+            rot[j] = d.site_xmat[site]
+            arm[j] = d.subtree_com[body] - d.site_xpos[site]
         self.wrench_history = self._wrench_from_raw()
 
     def _wrench_from_raw(self) -> np.ndarray:
@@ -518,7 +591,7 @@ class VTManipulationEnv(ManipulationEnv):
         f = np.einsum("nij,nj->ni", R, self._raw_ft[:, :3])
         t = np.einsum("nij,nj->ni", R, self._raw_ft[:, 3:])
         weight = self.sim.model._model.body_subtreemass[self._ft_body] * self._gravity
-        out = np.empty((self._n_substeps, 6), dtype=np.float64)
+        out = np.empty((WRENCH_SAMPLES, 6), dtype=np.float64)
         out[:, :3] = -f - weight
         out[:, 3:] = -t - np.cross(self._raw_arm, weight)
         if self.force_noise_std > 0 or self.torque_noise_std > 0:
@@ -528,9 +601,11 @@ class VTManipulationEnv(ManipulationEnv):
         return out.astype(np.float32)
 
     def step(self, action):
-        """One 20 Hz control step (25 physics steps). Returns robosuite's (obs, reward, done, info)."""
+        """One control step (CONTROL_FREQ Hz, ``_n_substeps`` physics steps). Returns robosuite's
+        (obs, reward, done, info)."""
         a = self.check_action(action)
-        full = a if self.uses_gripper else np.append(a, self.fixed_gripper)
+        arm = self._arm_command(a)
+        full = np.append(arm, a[3] if self.uses_gripper else self.fixed_gripper)
         self.timestep += 1
         self._simulate(full)
         self.cur_time += self.control_timestep
@@ -575,7 +650,7 @@ class VTManipulationEnv(ManipulationEnv):
                 self.sim.model._model, self.sim.data._data, TASK_CAMERA, self.camera_size, self.camera_size, OBS_GROUPS,
                 cull=self._robot_proxy_geoms,
             )
-        hist = self.wrench_history if self.wrench_history is not None else np.zeros((self._n_substeps, 6), np.float32)
+        hist = self.wrench_history if self.wrench_history is not None else np.zeros((WRENCH_SAMPLES, 6), np.float32)
         return OrderedDict(
             pixels=self._camera.render(),
             wrench=hist[-1].copy(),

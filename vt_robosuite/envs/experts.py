@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-OSC_STEP = 0.05  # m of goal motion per unit action (robosuite OSC_POSITION output_max)
+ACTION_STEP = 0.06  # m of target offset per unit action (vt_robosuite.envs.base.ACTION_STEP; a test checks)
 
 
 def _task_of(env):
@@ -39,7 +39,7 @@ class _Expert:
             self.phase, self.phase_t = p, 0
 
     def toward(self, target, gain: float = 1.0, max_speed: float = 1.0) -> np.ndarray:
-        delta = (np.asarray(target) - self.task.eef_pos) / OSC_STEP * gain
+        delta = (np.asarray(target) - self.task.eef_pos) / ACTION_STEP * gain
         return np.clip(delta, -max_speed, max_speed)
 
     def act(self, obs=None) -> np.ndarray:
@@ -55,68 +55,57 @@ class _Expert:
 
 
 class DoorOpenExpert(_Expert):
-    """Over the hook point -> down into the gap behind the bar -> pull along the door's arc."""
+    """Beside the handle's slot (hinge side) -> sideways into the slot -> pull along the door's arc."""
 
     def _act(self, obs):
-        from vt_robosuite.envs.door_open import HOOK_LOCAL
+        from vt_robosuite.envs.door_open import FLANGE_Y, HOOK_LOCAL, LIP_WIDTH
 
         task = self.task
+        eef, angle = task.eef_pos, task.door_angle
+        entry = task.door_point((HOOK_LOCAL[0], FLANGE_Y - LIP_WIDTH - 0.03, HOOK_LOCAL[2]))
         hook = task.hook_pos
-        eef = task.eef_pos
-        if self.phase == 0:  # above the gap behind the bar
-            target = hook + np.array([0.0, 0.0, 0.06])
-            if np.linalg.norm(eef - target) < 0.012:
+        if self.phase == 0:  # in line with the slot, beside it
+            if np.linalg.norm(eef - entry) < 0.01:
                 self._set_phase(1)
-            return self.toward(target)
-        if self.phase == 1:  # down into the gap
-            if np.linalg.norm(eef[:2] - hook[:2]) > 0.02:  # knocked off: go back up
-                self._set_phase(0)
-            if abs(eef[2] - hook[2]) < 0.008:
+            return self.toward(entry)
+        if self.phase == 1:  # sideways into the slot
+            if np.linalg.norm(eef - hook) < 0.01:
                 self._set_phase(2)
             return self.toward(hook)
-        # pull: aim at the hook point further along the arc
-        if eef[2] > hook[2] + 0.03 or np.linalg.norm(eef[:2] - hook[:2]) > 0.05:
-            self._set_phase(0)  # lost the handle
-        target = task.door_point(HOOK_LOCAL, task.door_angle + 0.3)
-        return self.toward(target)
+        if np.linalg.norm(eef - hook) > 0.03:  # lost the handle
+            self._set_phase(0)
+        return self.toward(task.door_point(HOOK_LOCAL, angle + 0.25), max_speed=0.7)
 
 
 class PushExpert(_Expert):
-    """Go behind the cube (opposite the target), lower the fingers to the cube's mid-height, push it onto the target."""
+    """In the table plane (the workspace is 2.5 cm tall): get behind the cube (going round it if needed), then push
+    it onto the target, correcting the lateral offset."""
 
     def _act(self, obs):
         from vt_robosuite.envs.push import CUBE_HALF
 
         task = self.task
-        cube, goal, eef = task.box.pos, task.target_pos, task.eef_pos
-        to_goal = goal[:2] - cube[:2]
-        dist = np.linalg.norm(to_goal)
-        u = to_goal / max(dist, 1e-6)
-        behind = cube[:2] - u * (CUBE_HALF + 0.03)
-        push_z = task.table_offset[2] + 0.022
-        safe_z = task.table_offset[2] + CUBE_HALF * 2 + 0.05
-        rel = eef[:2] - cube[:2]
-        along = float(np.dot(rel, u))  # < 0: behind the cube
-        lateral = float(np.linalg.norm(rel - along * u))
-        if self.phase == 0:  # over the pre-push point
-            target = np.array([behind[0], behind[1], safe_z])
-            if np.linalg.norm(eef[:2] - behind) < 0.012:
+        cube, goal, eef = task.box.pos[:2], task.target_pos[:2], task.eef_pos
+        z = task.table_offset[2] + 0.02
+        to_goal = goal - cube
+        u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
+        n = np.array([-u[1], u[0]])
+        rel = eef[:2] - cube
+        along, lateral = float(rel @ u), float(rel @ n)
+        behind = cube - u * (CUBE_HALF + 0.03)
+        if self.phase == 0:  # get behind the cube
+            if along > -(CUBE_HALF + 0.015):  # beside or in front of it: go round on the hand's side
+                side = 1.0 if lateral >= 0 else -1.0
+                target = cube + n * side * (CUBE_HALF + 0.06) - u * (CUBE_HALF + 0.03)
+            else:
+                target = behind
+            if np.linalg.norm(eef[:2] - behind) < 0.01:
                 self._set_phase(1)
-            if eef[2] < safe_z - 0.02 and np.linalg.norm(eef[:2] - behind) > 0.03:
-                target = np.array([eef[0], eef[1], safe_z])  # lift before travelling
-            return self.toward(target)
-        if self.phase == 1:  # down behind the cube
-            target = np.array([behind[0], behind[1], push_z])
-            if eef[2] < push_z + 0.01:
-                self._set_phase(2)
-            return self.toward(target)
-        # push: aim through the cube at the goal, correcting the lateral offset
-        if along > -0.005 or lateral > 0.025:
+            return self.toward(np.array([target[0], target[1], z]), max_speed=0.6)
+        if along > -0.005 or abs(lateral) > 0.02:  # lost the cube
             self._set_phase(0)
-            return self.toward(np.array([eef[0], eef[1], safe_z]))
-        aim = goal[:2] - u * (CUBE_HALF + 0.012) + (goal[:2] - cube[:2]) * 0.5
-        target = np.array([aim[0], aim[1], push_z])
-        return self.toward(target, gain=0.6, max_speed=0.5)
+        aim = cube + u * 0.04 - n * lateral * 1.5
+        return self.toward(np.array([aim[0], aim[1], z]), max_speed=0.5)
 
 
 class PickExpert(_Expert):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 OCCLUSION_LEVELS = ("none", "low", "high")
-DEFAULT_OCCLUSION = "low"
+DEFAULT_OCCLUSION = "none"  # the original benchmark has no occluders; "low"/"high" are the harder conditions
 MAX_OCCLUDERS = 4
 
 # level -> (how many occluders (inclusive range), apparent half-size as a fraction of the distance to the camera)

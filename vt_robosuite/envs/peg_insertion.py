@@ -1,41 +1,46 @@
-"""PegInsertion: insert a peg, held in the gripper, into a fixed square hole.
+"""PegInsertion: insert a round peg, fixed in the hand, into a round hole.
 
-Goal: the episode starts with a square peg (2.5 cm x 2.5 cm x 10 cm, random colour) grasped by its upper part at a
-random position above the table (peg bottom 4-9 cm above the hole's top, up to 8 cm off in x and y); insert it into
-the fixed square hole (3.1 cm wide, 4 cm deep: 3 mm clearance per side) until the peg's bottom is
+Goal: the episode starts with a round peg (25.4 mm diameter, 10 cm long, random colour) fixed in the hand, pointing
+down, its tip ``START_HEIGHT`` = 5.35 cm above the top of a fixed round hole (40.6 mm diameter, 4 cm deep: 7.6 mm
+radial clearance, the original benchmark's), anywhere over the workspace in x and y; insert it until the tip is
 ``SUCCESS_DEPTH`` = 3 cm below the hole's top.
 
-Action: ``Box(-1, 1, (3,))``, end-effector delta position (x, y, z) through robosuite's OSC_POSITION
-(1.0 = 5 cm goal step per 20 Hz control step); the gripper is held closed on the peg (friction grasp: the peg can
-slip and tilt in it). Values outside [-1, 1] are clipped.
+The peg is a geom of the hand body (the original's grasp holds it as firmly: it cannot slip or tilt), so every
+contact of the peg reaches the wrist F/T sensor.
+
+Action: ``Box(-1, 1, (3,))``, end-effector target offset (x, y, z): 1.0 on an axis = a target 6 cm away, which
+the 0.2 s control step reaches (see docs/envs.md); the target is clipped into the workspace box, 25 x 20 cm
+around the hole axis in x and y, and from the tip at the hole's bottom to 16 cm above its top in z (the original's
+25 x 20 x 20 cm). Values outside [-1, 1] are clipped.
 
 Reward: ``-10 * xy_error`` (m, peg tip to hole axis) every step, ``+ 10 * depth / SUCCESS_DEPTH`` while aligned
 (``xy_error < 1 cm``; depth = how far the peg tip is below the hole's top, >= 0), ``+25`` on success (terminates).
 
-Early termination (``terminated=True``, ``info["failure"]``): the peg tilts more than ``TILT_LIMIT`` = 0.35 rad
-(20 deg) from vertical, or it leaves the hand (> 6 cm from the grip point).
-
-info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m), ``tilt`` (rad), ``failure`` (str, "" if none).
+info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m).
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+import mujoco
 import numpy as np
-from robosuite.models.objects import BoxObject
 
-from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, VTManipulationEnv
 
-PEG_HALF = (0.0125, 0.0125, 0.05)
-HOLE_HALF_WIDTH = 0.0155
+PEG_RADIUS = 0.0127
+PEG_HALF_LENGTH = 0.05
+HOLE_RADIUS = 0.0203
 HOLE_DEPTH = 0.04
-BLOCK_HALF = 0.06
+HOLE_WALLS = 12  # the round hole is a ring of this many boxes (a regular polygon with HOLE_RADIUS as inradius)
+WALL_THICKNESS = 0.04
 SUCCESS_DEPTH = 0.03
 ALIGNED_XY = 0.01
-TILT_LIMIT = 0.35
-DROP_DISTANCE = 0.06
-GRASP_HEIGHT = 0.035  # the grip point is this far below the peg's top
+START_HEIGHT = 0.0535  # peg tip above the hole's top at the start
+GRASP_HEIGHT = 0.035  # the grip point (end-effector site) is this far below the peg's top
+TIP_BELOW_EEF = 2 * PEG_HALF_LENGTH - GRASP_HEIGHT
+WORKSPACE_HALF_XY = (0.125, 0.10)
+WORKSPACE_TIP_ABOVE_TOP = 0.16
 
 
 class VTPegInsertion(VTManipulationEnv):
@@ -53,90 +58,76 @@ class VTPegInsertion(VTManipulationEnv):
     def _load_task(self, arena):
         top = self.table_offset[2] + HOLE_DEPTH
         hx, hy = self.hole_xy
-        w, b = HOLE_HALF_WIDTH, BLOCK_HALF
-        wall = (b - w) / 2  # half thickness of each wall
         block = ET.SubElement(arena.worldbody, "body", name="vt_hole", pos=f"{hx} {hy} {top - HOLE_DEPTH / 2}")
-        parts = {  # four walls around the square hole
-            "px": (w + wall, 0.0, wall, b), "nx": (-(w + wall), 0.0, wall, b),
-            "py": (0.0, w + wall, w, wall), "ny": (0.0, -(w + wall), w, wall),
-        }
-        for name, (x, y, sx, sy) in parts.items():
-            ET.SubElement(block, "geom", name=f"vt_hole_{name}", type="box", pos=f"{x} {y} 0",
-                          size=f"{sx} {sy} {HOLE_DEPTH / 2}", rgba="0.5 0.5 0.55 1", group="1",
-                          friction="0.3 0.005 0.0001")
-        self.peg = BoxObject(name="peg", size=list(PEG_HALF), rgba=[0.9, 0.6, 0.1, 1], density=400,
-                             friction=[1.0, 0.005, 0.0001])
-        return [self.peg]
+        half_t = WALL_THICKNESS / 2
+        half_len = (HOLE_RADIUS + WALL_THICKNESS) * np.tan(np.pi / HOLE_WALLS)  # neighbours overlap: no seams
+        for k in range(HOLE_WALLS):
+            th = 2 * np.pi * k / HOLE_WALLS
+            r = HOLE_RADIUS + half_t
+            quat = (np.cos(th / 2), 0.0, 0.0, np.sin(th / 2))
+            ET.SubElement(block, "geom", name=f"vt_hole_{k}", type="box", pos=f"{r * np.cos(th)} {r * np.sin(th)} 0",
+                          quat=" ".join(map(str, quat)), size=f"{half_t} {half_len} {HOLE_DEPTH / 2}",
+                          rgba="0.5 0.5 0.55 1", group="1", friction="0.3 0.005 0.0001")
+        return []
+
+    def _edit_model(self, model):
+        """The peg: a cylinder geom on the hand body, placed for real at each reset. (Its pose in the XML must
+        not be the body's own: MuJoCo would then mark it as sharing the body's frame and ignore later edits.)"""
+        hand = model.worldbody.find(".//body[@name='gripper0_right_right_gripper']")
+        ET.SubElement(hand, "geom", name="vt_peg", type="cylinder", size=f"{PEG_RADIUS} {PEG_HALF_LENGTH}",
+                      pos="0 0 0.11", quat="0 1 0 0",
+                      rgba="0.9 0.6 0.1 1", group="1", friction="0.3 0.005 0.0001", density="0")
 
     def _setup_references(self):
         super()._setup_references()
-        self.peg_box = FreeBox(self.sim, self.peg)
         m = self.sim.model
-        self.hole_geoms = [m.geom_name2id(f"vt_hole_{k}") for k in ("px", "nx", "py", "ny")]
+        self.hole_geoms = [m.geom_name2id(f"vt_hole_{k}") for k in range(HOLE_WALLS)]
+        self.peg_geom = m.geom_name2id("vt_peg")
 
     @property
     def hole_top(self) -> np.ndarray:
         return np.array([self.hole_xy[0], self.hole_xy[1], self.table_offset[2] + HOLE_DEPTH])
+
+    def _workspace(self):
+        c = self.hole_top
+        hx, hy = WORKSPACE_HALF_XY
+        low = (c[0] - hx, c[1] - hy, c[2] - HOLE_DEPTH + TIP_BELOW_EEF)
+        high = (c[0] + hx, c[1] + hy, c[2] + WORKSPACE_TIP_ABOVE_TOP + TIP_BELOW_EEF)
+        return low, high
 
     def _randomize_episode(self, rng):
         m = self.sim.model._model
         rgb = rng.uniform(0.2, 0.8, size=3)
         for g in self.hole_geoms:
             m.geom_rgba[g, :3] = rgb
-        self.peg_box.set_rgb(rng.uniform(0.1, 0.95, size=3))
-        # start: peg tip 4-9 cm above the hole's top, up to 8 cm off in x and y
-        tip = self.hole_top + np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.08, 0.08), rng.uniform(0.04, 0.09)])
-        grip = tip + np.array([0.0, 0.0, 2 * PEG_HALF[2] - GRASP_HEIGHT])
-        self._start_eef = grip
-        self.peg_box.set_pose([-1.0, 0.5, 0.9])  # out of the way while the arm is placed
+        m.geom_rgba[self.peg_geom, :3] = rng.uniform(0.1, 0.95, size=3)
 
-    def _move_eef_to(self, target, iters: int = 100):
-        super()._move_eef_to(self._start_eef, iters)
+    def _sample_start(self, rng):
+        low, high = self.workspace
+        xy = rng.uniform(low[:2], high[:2])
+        return np.array([xy[0], xy[1], self.hole_top[2] + START_HEIGHT + TIP_BELOW_EEF])
 
     def _after_robot_placed(self, rng):
-        """Put the peg between the (open) fingers and close them on it; settle for a few control steps."""
-        d = self.sim.data._data
-        grip = self.eef_pos
-        center = grip + np.array([0.0, 0.0, GRASP_HEIGHT - PEG_HALF[2]])
-        self.peg_box.set_pose(center)
-        fq = self._finger_qpos
-        d.qpos[fq[0]], d.qpos[fq[1]] = 0.02, -0.02
-        gripper = self.robots[0].gripper["right"]
-        gripper.current_action = np.array([-1.0, 1.0])  # fully closed command
-        self.sim.forward()
-        self._settle(6)
-
-    def _settle(self, n):
-        """Run ``n`` control steps holding the hand still with the gripper closed, then restart the controller."""
-        from vt_robosuite.envs.base import _FastOSC
-
-        self._fast_osc = _FastOSC(self)
-        hold = np.array([0.0, 0.0, 0.0, 1.0])
-        for _ in range(n):
-            self._simulate(hold)
-        for c in self.robots[0].part_controllers.values():  # restart the controller at the settled pose
-            c.update(force=True)
-            c.reset_goal()
+        """Fix the peg to the hand: vertical, its top GRASP_HEIGHT above the grip point (the start orientation is
+        the same every episode and the controller holds it)."""
+        m, d = self.sim.model._model, self.sim.data._data
+        mujoco.mj_kinematics(m, d)
+        body = m.geom_bodyid[self.peg_geom]
+        R, p = d.xmat[body].reshape(3, 3), d.xpos[body]
+        centre = self.eef_pos + np.array([0.0, 0.0, GRASP_HEIGHT - PEG_HALF_LENGTH])
+        m.geom_pos[self.peg_geom] = R.T @ (centre - p)
+        mujoco.mju_mat2Quat(m.geom_quat[self.peg_geom], np.ascontiguousarray(R.T).reshape(-1))
 
     def peg_tip(self) -> np.ndarray:
-        return self.peg_box.pos - self.peg_box.xmat[:, 2] * PEG_HALF[2]
+        d = self.sim.data._data
+        axis = d.geom_xmat[self.peg_geom].reshape(3, 3)[:, 2]
+        return d.geom_xpos[self.peg_geom] - axis * PEG_HALF_LENGTH
 
     def xy_error(self) -> float:
         return float(np.linalg.norm(self.peg_tip()[:2] - self.hole_top[:2]))
 
     def depth(self) -> float:
         return max(0.0, float(self.hole_top[2] - self.peg_tip()[2]))
-
-    def tilt(self) -> float:
-        return float(np.arccos(np.clip(abs(self.peg_box.xmat[2, 2]), -1.0, 1.0)))
-
-    def _failure(self) -> str:
-        if self.tilt() > TILT_LIMIT:
-            return "tilt"
-        grip_center = self.peg_box.pos + self.peg_box.xmat[:, 2] * (PEG_HALF[2] - GRASP_HEIGHT)
-        if np.linalg.norm(grip_center - self.eef_pos) > DROP_DISTANCE:
-            return "dropped"
-        return ""
 
     def reward(self, action=None):
         if self._check_success():
@@ -148,15 +139,7 @@ class VTPegInsertion(VTManipulationEnv):
         return r
 
     def _check_success(self):
-        return self.depth() >= SUCCESS_DEPTH and self.xy_error() < HOLE_HALF_WIDTH
-
-    def _check_failure(self):
-        return bool(self._failure())
+        return self.depth() >= SUCCESS_DEPTH and self.xy_error() < HOLE_RADIUS
 
     def _task_info(self):
-        return {
-            "xy_error": self.xy_error(),
-            "depth": self.depth(),
-            "tilt": self.tilt(),
-            "failure": self._failure(),
-        }
+        return {"xy_error": self.xy_error(), "depth": self.depth()}

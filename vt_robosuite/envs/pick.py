@@ -1,12 +1,15 @@
 """Pick: grasp a cube and lift it above 5 cm.
 
-Goal: a cube (half size 1.8-2.6 cm, mass 0.05-0.3 kg, random colour and yaw) lies at a random place in front of the
-robot; grasp it and lift its bottom more than ``LIFT_THRESHOLD`` = 5 cm above the table (the original's threshold).
+Goal: a cube (half size 1.8-2.6 cm, mass 0.05-0.3 kg, random colour and yaw) lies at a random place in the
+workspace (15 x 15 cm, 5 cm inside the box's walls); the hand starts above it; grasp it and lift its bottom more
+than ``LIFT_THRESHOLD`` = 5 cm above the table.
 
-Action: ``Box(-1, 1, (4,))``: end-effector delta position (x, y, z) through robosuite's OSC_POSITION
-(1.0 = 5 cm goal step per 20 Hz control step) and the gripper command (> 0 closes, < 0 opens; robosuite's Panda
-gripper moves its fingers 20 % of their range per step in the commanded direction). Values outside [-1, 1] are
-clipped.
+Action: ``Box(-1, 1, (4,))``: end-effector target offset (x, y, z) and the gripper command (> 0 closes, < 0 opens;
+robosuite's Panda gripper moves its fingers 20 % of their range per step in the commanded direction). 1.0 on an
+axis = a target 6 cm away, which the 0.2 s control step reaches (see docs/envs.md); the target is clipped into the
+workspace box, 25 x 25 cm and from 0.5 to 10 cm above the table top. As in the original benchmark's published
+code, the hand's x and y stay over the cube's start position (the x and y of the action are ignored);
+``xy_control=True`` gives the harder variant in which they move the hand. Values outside [-1, 1] are clipped.
 
 Reward: ``10 * (min(lift, 0.05) - 0.05) - 2 * d(hand, cube)`` (dense, <= 0), ``+25`` on success (which terminates the
 episode).
@@ -23,8 +26,14 @@ from robosuite.utils.placement_samplers import UniformRandomSampler
 
 from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
 
+from vt_robosuite.envs.base import ACTION_STEP
+
 LIFT_THRESHOLD = 0.05
 HALF_RANGE = (0.018, 0.026)
+#: workspace box, relative to the table top's centre (x, y) and to the table top (z)
+WORKSPACE_HALF_XY = 0.125
+WORKSPACE_Z = (0.005, 0.10)
+START_Z = (0.06, 0.09)  # end effector above the table top at the start
 
 
 class VTPick(VTManipulationEnv):
@@ -36,15 +45,20 @@ class VTPick(VTManipulationEnv):
     camera_fovy = 45.0
     video_camera_pos = (0.45, 0.35, 1.35)
     video_camera_target = (-0.1, 0.0, 0.88)
-    eef_start_low = (-0.15, -0.06, 0.97)
-    eef_start_high = (-0.1, 0.06, 1.02)
+    workspace_centre = (-0.05, 0.0)
+
+    def __init__(self, xy_control: bool = False, **kwargs):
+        self.xy_control = bool(xy_control)
+        super().__init__(**kwargs)
 
     def _load_task(self, arena):
         self.cube = BoxObject(
             name="cube", size=[HALF_RANGE[1]] * 3, rgba=[0.8, 0.2, 0.2, 1], friction=[1.5, 0.005, 0.0001]
         )
         self.sampler = UniformRandomSampler(
-            name="PickSampler", mujoco_objects=self.cube, x_range=(-0.12, 0.0), y_range=(-0.1, 0.1),
+            name="PickSampler", mujoco_objects=self.cube,
+            x_range=tuple(self.workspace_centre[0] + s * (WORKSPACE_HALF_XY - 0.05) for s in (-1, 1)),
+            y_range=tuple(self.workspace_centre[1] + s * (WORKSPACE_HALF_XY - 0.05) for s in (-1, 1)),
             rotation=(-0.3, 0.3), rotation_axis="z", ensure_object_boundary_in_range=False,
             ensure_valid_placement=False, reference_pos=self.table_offset, rng=self.rng,
         )
@@ -61,6 +75,24 @@ class VTPick(VTManipulationEnv):
         self.box.set_rgb(rng.uniform(0.1, 0.95, size=3))
         pos, quat, _ = self.sampler.sample()[self.cube.name]
         self.box.set_pose([pos[0], pos[1], self.table_offset[2] + half], quat)
+
+    def _workspace(self):
+        (cx, cy), h, top = self.workspace_centre, WORKSPACE_HALF_XY, self.table_offset[2]
+        return (cx - h, cy - h, top + WORKSPACE_Z[0]), (cx + h, cy + h, top + WORKSPACE_Z[1])
+
+    def _sample_start(self, rng):
+        self.sim.forward()  # the cube's pose, just set
+        p = self.box.pos
+        return np.array([p[0], p[1], self.table_offset[2] + rng.uniform(*START_Z)])
+
+    def _arm_command(self, a):
+        cmd = super()._arm_command(a)
+        if not self.xy_control:  # hold x, y over the cube's start position
+            cmd[:2] = np.clip((self._start_xy - self.eef_pos[:2]) / ACTION_STEP, -1.0, 1.0)
+        return cmd
+
+    def _after_robot_placed(self, rng):
+        self._start_xy = self.eef_pos[:2].copy()
 
     def lift(self) -> float:
         return float(self.box.pos[2] - self.box.half[2] - self.table_offset[2])
