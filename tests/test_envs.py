@@ -314,7 +314,7 @@ def test_defaults_follow_gymnasium_and_tasks_are_described():
     try:
         e.reset(seed=0)
         assert e.render_mode is None and e.render() is None
-        assert e.unwrapped.sim_env == e.unwrapped.sim_env_description == TASK_DESCRIPTIONS["Push-v0"]
+        assert e.unwrapped.task == e.unwrapped.task_description == TASK_DESCRIPTIONS["Push-v0"]
         assert e.get_wrapper_attr("task_description") == TASK_DESCRIPTIONS["Push-v0"]  # what a vector env's call() reads
     finally:
         e.close()
