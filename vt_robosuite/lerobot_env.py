@@ -41,13 +41,13 @@ from lerobot.processor import (
 )
 from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_IMAGES, OBS_STATE, OBS_STR
 
-from vt_robosuite.envs.registration import NAMESPACE, TASK_DESCRIPTIONS, full_id
+from vt_robosuite.envs.registration import CONTROL_FREQ, NAMESPACE, TASK_DESCRIPTIONS, full_id
 
 CAMERA = "taskview"  # LeRobot's name for the task camera (the `pixels` observation)
 IMAGE_KEY = f"{OBS_IMAGES}.{CAMERA}"
 OBS_WRENCH = f"{OBS_STR}.wrench"
 OBS_WRENCH_HISTORY = f"{OBS_STR}.wrench_history"
-CONTROL_FPS = 20  # every vt_robosuite task steps at 20 Hz
+CONTROL_FPS = CONTROL_FREQ  # every vt_robosuite task steps at this rate
 
 AGENT_POS_NAMES = ("eef_x", "eef_y", "eef_z", "gripper_opening")  # the env's `agent_pos` (m)
 WRENCH_NAMES = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")  # N, N m, world axes

@@ -4,13 +4,13 @@
     vt-slac record --task DoorOpen-v0 --policy runs/.../pretrained_model --episodes 10 --repo-id me/vt_door_slac
     vt-slac record ... --push-to-hub            # then uploads it with a dataset card (vt_robosuite.app.hub)
 
-One frame per control step (20 fps), in LeRobot's layout: the observation the action was taken from, the action,
+One frame per control step (5 fps), in LeRobot's layout: the observation the action was taken from, the action,
 and what the step returned:
 
     observation.images.taskview   video (H, W, 3)   the task camera (`pixels`), encoded by LeRobot's video encoder
     observation.state             float32 (10,)     end-effector xyz, gripper opening (`agent_pos`), end-of-step wrench
     observation.wrench            float32 (6,)      wrist F/T at the end of the control step
-    observation.wrench_history    float32 (K, 6)    wrist F/T at every physics step of the control step
+    observation.wrench_history    float32 (K, 6)    wrist F/T at K evenly spaced times of the control step
     action                        float32 (A,)
     next.reward                   float32 (1,)
     next.done                     bool (1,)         the episode ended here (task termination or time limit)

@@ -60,10 +60,11 @@ try:  # robosuite's jitted control utilities warn about non-contiguous inputs fr
 except ImportError:  # pragma: no cover - numba is optional for robosuite
     pass
 
+from vt_robosuite.envs.registration import CONTROL_FREQ  # noqa: E402  (the one home of the control rate)
+
 CONTACT_FORCE_THRESHOLD = 15.0  # N
 SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original benchmark's scale)
 #: Control scheme (see the module docstring): 5 Hz control, 4 ms physics steps, 50 physics steps per control step.
-CONTROL_FREQ = 5  # Hz
 PHYSICS_TIMESTEP = 0.004  # s
 #: 1.0 on an axis = a target this far from the hand (m), the original benchmark's step
 ACTION_STEP = 0.06

@@ -9,6 +9,8 @@ import gymnasium as gym
 
 NAMESPACE = "vt_robosuite"
 MAX_EPISODE_STEPS = 200
+#: every robosuite task steps at this rate (Hz): one action, one observation, one recorded frame per step
+CONTROL_FREQ = 5
 
 #: The four robosuite tasks (short names; the gym ids are ``vt_robosuite/<name>``).
 TASK_IDS: tuple[str, ...] = ("Push-v0", "DoorOpen-v0", "Pick-v0", "PegInsertion-v0")
@@ -27,9 +29,9 @@ ALL_IDS: tuple[str, ...] = tuple(_SPECS)
 #: language-conditioned policies) and the `task` of every frame `vt-slac record` stores, so both read the same.
 TASK_DESCRIPTIONS: dict[str, str] = {
     "Push-v0": "Push the cube into the circular target region on the table.",
-    "DoorOpen-v0": "Hook the fingers behind the door's handle bar and pull the cabinet door open.",
+    "DoorOpen-v0": "Hook the door's handle from the side and pull the cabinet door open.",
     "Pick-v0": "Grasp the cube and lift it off the table.",
-    "PegInsertion-v0": "Insert the held square peg into the square hole.",
+    "PegInsertion-v0": "Insert the held round peg into the round hole.",
     "ToyReach-v0": "Move the red probe onto the green goal.",
 }
 
