@@ -13,6 +13,7 @@ from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
 from test_hub_push_pull import sha256
 
 from vt_robosuite.app import cli, hub
+from vt_robosuite.envs.registration import CONTROL_FREQ
 
 REPO = f"{USER}/vt-slac-toy"
 
@@ -137,7 +138,7 @@ def test_record_from_a_hub_policy_and_push_the_rollouts(loopback_hub, tmp_path):
                      "--root", str(tmp_path / "recorded"), "--push-to-hub", "--no-progress"]) == 0
 
     pulled = LeRobotDataset(dataset_id, root=tmp_path / "pulled")
-    assert pulled.num_episodes == 2 and pulled.num_frames == 12 and pulled.fps == 20
+    assert pulled.num_episodes == 2 and pulled.num_frames == 12 and pulled.fps == CONTROL_FREQ
     card = DatasetCard.load(tmp_path / "pulled" / "README.md")
     assert "ToyReach-v0" in card.data.tags
     assert f"--policy {USER}/toy" in card.text and "| Episodes | 2 |" in card.text

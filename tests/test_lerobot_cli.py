@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vt_robosuite.envs.registration import CONTROL_FREQ
+
 TASK = "DoorOpen-v0"
 EPISODES = 2
 EPISODE_LENGTH = 10  # evaluation episodes (the expert's recorded episodes run to success, ~40 steps)
@@ -77,7 +79,7 @@ def test_recorded_dataset_loads_with_lerobot(expert_dataset):
     import vt_robosuite
 
     dataset = LeRobotDataset("local/expert_door", root=expert_dataset)
-    assert dataset.num_episodes == EPISODES and dataset.fps == 20
+    assert dataset.num_episodes == EPISODES and dataset.fps == CONTROL_FREQ
     shapes = {key: tuple(ft["shape"]) for key, ft in dataset.features.items()}
     assert {k: shapes[k] for k in ("observation.images.taskview", "observation.state", "observation.wrench",
                                    "observation.wrench_history", "action", "next.reward", "next.done",

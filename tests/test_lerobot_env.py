@@ -18,7 +18,7 @@ from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
 from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, TASK_SHAPES, VTRobosuiteEnv, policy_features_for
-from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,
@@ -28,7 +28,7 @@ TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_di
 def test_env_type_is_registered_and_parses_flags():
     assert EnvConfig.get_choice_class("vt_robosuite") is VTRobosuiteEnv
     config = draccus.parse(VTRobosuiteEnv, args=["--task=ToyReach-v0", "--camera_size=32", "--episode_length=7"])
-    assert (config.gym_id, config.fps, config.package_name) == ("vt_robosuite/ToyReach-v0", 20, "vt_robosuite")
+    assert (config.gym_id, config.fps, config.package_name) == ("vt_robosuite/ToyReach-v0", CONTROL_FREQ, "vt_robosuite")
     assert config.gym_kwargs == {"render_mode": "rgb_array", "max_episode_steps": 7, "camera_size": 32}
     assert config.task_description == TASK_DESCRIPTIONS["ToyReach-v0"]
     with pytest.raises(ValueError, match="DoorOpen-v0"):  # the registration's error lists the valid names

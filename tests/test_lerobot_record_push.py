@@ -4,6 +4,8 @@ back through `LeRobotDataset(repo_id)` from the loopback Hub."""
 import pytest
 from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
 
+from vt_robosuite.envs.registration import CONTROL_FREQ
+
 REPO = f"{USER}/vt-door-record-test"
 
 
@@ -20,7 +22,7 @@ def test_record_push_to_hub_then_pull(loopback_hub, tmp_path, capsys):  # noqa: 
     assert "pushed to" in capsys.readouterr().out
 
     pulled = LeRobotDataset(REPO, root=tmp_path / "pulled")
-    assert pulled.num_episodes == 1 and pulled.num_frames == 5 and pulled.fps == 20
+    assert pulled.num_episodes == 1 and pulled.num_frames == 5 and pulled.fps == CONTROL_FREQ
     assert pulled.meta.video_keys == ["observation.images.taskview"]
     assert pulled[4]["observation.images.taskview"].shape == (3, 84, 84)  # the video came along and decodes
     assert pulled[4]["next.done"].item() and not pulled[4]["next.terminated"].item()  # time limit, not the task

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
 
 ARENA = 1.0  # the probe and the goal live in [-ARENA, ARENA]^2
 BACKGROUND = np.array([30, 30, 40], dtype=np.uint8)
@@ -25,7 +25,7 @@ PROBE_COLOR = np.array([230, 50, 40], dtype=np.uint8)
 
 
 class ToyReachEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_FREQ}  # the robosuite tasks' rate
 
     def __init__(self, camera_size: int = 64, wrench_history_len: int = 5, action_dim: int = 2,
                  max_episode_steps: int = 50, step_size: float = 0.15, goal_radius: float = 0.2,
