@@ -1,58 +1,69 @@
-"""Where benchmark scripts record what they measured: ``results/<name>.json`` (committed), with the figures and what
-they depend on (commit, machine, library versions, the command that produced them)."""
+"""Where benchmark scripts record what they measured, and what a result depends on besides its inputs.
+
+Two forms, both under the committed ``results/``: ``write_result`` writes ``results/<name>.json`` (the figures of
+one run, replaced by the next), ``append_result`` appends one JSON line to ``results/<name>.jsonl`` (a history of
+runs). Both carry the commit, the machine (CPU model and cores), the library versions and the command.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import platform
+import shlex
 import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
 
-RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS_DIR = ROOT / "results"
+#: what a figure depends on: a change here (not in the docs or the results) marks the commit "-dirty"
+CODE = ("policies", "vt_robosuite", "lerobot_env", "benchmarks", "tests", "pyproject.toml", "uv.lock")
 
 
-def _commit() -> str:
-    root = RESULTS_DIR.parent
+def commit() -> str:
+    """The checked-out commit, with ``-dirty`` when the code in the working tree (packages, benchmarks, tests; not
+    the docs or the results) differs from it."""
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, check=True)
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
-    return head.stdout.strip() + ("+uncommitted changes" if dirty.stdout.strip() else "")
+    return head + ("-dirty" if dirty else "")
 
 
-def _cpu() -> str:
+def machine() -> str:
+    """The CPU model (what the figures depend on most), as /proc/cpuinfo names it, and the machine's core count
+    (not this process's affinity: benchmarks pin themselves)."""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        names = [line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                 if line.startswith("model name")]
     except OSError:
-        pass
-    return platform.processor() or platform.machine()
+        names = []
+    return f"{names[0] if names else platform.processor() or platform.machine()}, {os.cpu_count()} cores"
 
 
-def _version(pkg: str) -> str:
+def command_line() -> str:
+    """How this process was started, as a repo command (the script path relative to the repository)."""
+    script = Path(sys.argv[0]).resolve()
+    name = script.relative_to(ROOT).as_posix() if script.is_relative_to(ROOT) else sys.argv[0]
+    return "uv run python " + shlex.join([name, *sys.argv[1:]])
+
+
+def _version(package: str) -> str:
     try:
-        return metadata.version(pkg)
+        return metadata.version(package)
     except metadata.PackageNotFoundError:
         return "not installed"
 
 
 def environment() -> dict:
-    cores = os.cpu_count()  # the machine's, not this process's affinity (benchmarks pin themselves)
-    return {
-        "commit": _commit(),
-        "machine": f"{_cpu()}, {cores} cores",
-        "python": platform.python_version(),
-        "torch": _version("torch"),
-        "mujoco": _version("mujoco"),
-        "robosuite": _version("robosuite"),
-        "command": "uv run python " + " ".join([os.path.relpath(sys.argv[0], RESULTS_DIR.parent), *sys.argv[1:]]),
-    }
+    return {"commit": commit(), "machine": machine(), "python": platform.python_version(),
+            "torch": _version("torch"), "mujoco": _version("mujoco"), "robosuite": _version("robosuite"),
+            "command": command_line()}
 
 
 def write_result(name: str, figures: dict) -> Path:
@@ -61,3 +72,22 @@ def write_result(name: str, figures: dict) -> Path:
     path = RESULTS_DIR / f"{name}.json"
     path.write_text(json.dumps({"figures": figures, **environment()}, indent=2) + "\n")
     return path
+
+
+def run_context() -> dict:
+    """Taken when a timed run starts: the commit, the machine, the torch version, the command, and the 1-minute
+    load average (the machine may be shared)."""
+    import torch
+
+    return {"commit": commit(), "machine": machine(), "torch": torch.__version__, "command": command_line(),
+            "load_average_at_start": round(os.getloadavg()[0], 2)}
+
+
+def append_result(path: Path, context: dict, results: dict, threads: int) -> None:
+    """Append one JSON line (``run_context()`` from the start of the run, the threads, the load average now and
+    ``results``) to ``path``."""
+    record = {**context, "threads": threads, "load_average_at_end": round(os.getloadavg()[0], 2), "results": results}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+    print(f"appended to {path}")

@@ -30,12 +30,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import os
 import resource
-import shlex
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -49,58 +45,8 @@ from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.encoders.base import run_convs_in_nchw  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
-CODE = ("policies", "vt_robosuite", "benchmarks", "pyproject.toml", "uv.lock")  # what a timing depends on
-
-
-def machine() -> str:
-    """The CPU model (what the figures depend on most), as /proc/cpuinfo names it, and the core count."""
-    try:
-        names = [line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                 if line.startswith("model name")]
-    except OSError:
-        names = []
-    return f"{names[0] if names else platform.processor() or platform.machine()}, {os.cpu_count()} cores"
-
-
-def commit() -> str:
-    """The checked-out commit, with ``-dirty`` when the code in the working tree (the packages and the benchmarks,
-    not the docs or the results) differs from it."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE], cwd=root,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("-dirty" if dirty else "")
-
-
-def command_line() -> str:
-    """How this process was started, as a repo command (the script path relative to the repository)."""
-    root = Path(__file__).resolve().parents[1]
-    script = Path(sys.argv[0]).resolve()
-    script_name = script.relative_to(root).as_posix() if script.is_relative_to(root) else sys.argv[0]
-    return "uv run python " + shlex.join([script_name, *sys.argv[1:]])
-
-
-def run_context() -> dict:
-    """What a result depends on besides the code's inputs, taken when the run starts: the commit, the machine,
-    the torch version, the command, and the 1-minute load average (the machine may be shared)."""
-    return {"commit": commit(), "machine": machine(), "torch": torch.__version__, "command": command_line(),
-            "load_average_at_start": round(os.getloadavg()[0], 2)}
-
-
-def append_result(path: Path, context: dict, results: dict, threads: int) -> None:
-    """Append one JSON line (``run_context()`` from the start of the run, the threads, the load average now and
-    ``results``) to ``path``."""
-    record = {**context, "threads": threads, "load_average_at_end": round(os.getloadavg()[0], 2), "results": results}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as f:
-        f.write(json.dumps(record) + "\n")
-    print(f"appended to {path}")
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_file import RESULTS_DIR as RESULTS, append_result, run_context  # noqa: E402,F401 (re-exported)
 
 def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
     """Encoder forward FLOPs per frame (what acting and the actor-critic batch pay per frame)."""
