@@ -95,7 +95,7 @@ def _run(args: argparse.Namespace) -> int:
                 first = rollout.run_episode(video_env, base_seed, actor, record=True)
             finally:
                 video_env.close()
-            fps = float(video_env.metadata.get("render_fps", 20))
+            fps = float(video_env.metadata["render_fps"])  # every task declares its control rate
             captions = [f"{task} {slac.config.encoder} step {i}" for i in range(len(first.frames))]
             written = write_video(compose_frames(first.frames, first.wrenches, fps, captions), args.video, fps)
             print(f"video: {written}")

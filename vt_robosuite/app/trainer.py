@@ -405,7 +405,7 @@ class Trainer:
             self.slac.train(was_training)
         finally:
             env.close()
-        fps = float(env.metadata.get("render_fps", 20))
+        fps = float(env.metadata["render_fps"])  # every task declares its control rate
         captions = [f"{self.config.task} {self.config.encoder} step {i}" for i in range(len(episode.frames))]
         frames = compose_frames(episode.frames, episode.wrenches, fps, captions)
         return write_video(frames, self.run_dir / VIDEO_FILE, fps)

@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, check_occlusion
-from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
 
 #: task name -> (module, robosuite class)
 TASKS: dict[str, tuple[str, str]] = {
@@ -41,7 +41,7 @@ class VTRobosuiteEnv(gym.Env):
     """One robosuite task as a gymnasium env. The robosuite env is ``self.sim_env`` (privileged state for experts);
     ``task`` and ``task_description`` are the task's plain-language instruction (LeRobot's evaluation reads them)."""
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 5}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": CONTROL_FREQ}
 
     def __init__(
         self,
@@ -63,7 +63,6 @@ class VTRobosuiteEnv(gym.Env):
         self.sim_env = cls(
             occlusion=occlusion, camera_size=camera_size, curriculum=curriculum, render_size=render_size, **task_kwargs
         )
-        self.metadata = {**self.metadata, "render_fps": self.sim_env.control_freq}
         n = int(camera_size)
         k = self.sim_env.wrench_history_length
         self.action_space = spaces.Box(-1.0, 1.0, (self.sim_env.task_action_dim,), dtype=np.float32)
