@@ -17,7 +17,7 @@ machine, the torch version and the command, to ``results/slac_update.jsonl`` (``
     uv run python benchmarks/slac_update.py --encoders fusion,concat --against layout=nchw
     uv run python benchmarks/slac_update.py --encoders concat --no-plain --profile 15   # where the time goes
 
-``--set`` and ``--against`` take SlacConfig fields, ``precision`` (the SLAC's, "bf16" or "fp32") and ``layout``
+``--set`` and ``--against`` take SlacConfig fields, ``precision`` (the SLAC's, "auto", "bf16" or "fp32") and ``layout``
 ("nhwc" or "nchw": the conv stacks' activations on CPU, ``vt_slac.encoders.base.conv_layout``).
 Timings on a shared machine are noisy: the two paths alternate update by update and each figure is the median,
 so their ratio is measured under the same load. ``cpu_s`` is the process CPU time per update (all threads).
@@ -130,8 +130,8 @@ def parse_overrides(items: list[str]) -> dict:
     return overrides
 
 
-def split_run_options(overrides: dict, defaults: tuple[str, str] = ("bf16", "nhwc")) -> tuple[str, str, dict]:
-    """``precision`` (a SLAC argument: bf16 | fp32) and ``layout`` (of the conv stacks on CPU: nhwc | nchw) apart
+def split_run_options(overrides: dict, defaults: tuple[str, str] = ("auto", "nhwc")) -> tuple[str, str, dict]:
+    """``precision`` (a SLAC argument: auto | bf16 | fp32) and ``layout`` (of the conv stacks on CPU: nhwc | nchw) apart
     from the SlacConfig fields."""
     rest = dict(overrides)
     precision, layout = rest.pop("precision", defaults[0]), rest.pop("layout", defaults[1])

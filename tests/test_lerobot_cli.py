@@ -7,6 +7,7 @@ Tiny networks (`--policy.*` flags) and short episodes keep it quick.
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -39,11 +40,20 @@ def _offline_env(home: Path) -> dict:
 
 
 def _run(command: list[str], env: dict, log: Path, timeout: int = 600) -> str:
-    result = subprocess.run(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            timeout=timeout)
-    log.write_text(result.stdout)
-    assert result.returncode == 0, f"{command[0]} failed ({result.returncode}); end of its log:\n{result.stdout[-4000:]}"
-    return result.stdout
+    """Run a LeRobot command; past ``timeout`` its whole process group is killed (its env workers hold the output
+    pipe too, so killing the command alone would leave the test waiting on them) and the test fails."""
+    with subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          start_new_session=True) as process:
+        try:
+            output, _ = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            output, _ = process.communicate()
+            log.write_text(output)
+            pytest.fail(f"{command[0]} ran past {timeout} s; end of its log:\n{output[-4000:]}")
+    log.write_text(output)
+    assert process.returncode == 0, f"{command[0]} failed ({process.returncode}); end of its log:\n{output[-4000:]}"
+    return output
 
 
 @pytest.fixture(scope="module")

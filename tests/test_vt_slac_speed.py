@@ -31,7 +31,7 @@ import torch
 
 from vt_slac import ENCODERS, SLAC
 from vt_slac import constants as C
-from vt_slac.algorithm import windows
+from vt_slac.algorithm import computes_bf16_natively, windows
 from vt_slac.encoders import vtt
 from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.encoders.vtt import explicit_attention
@@ -62,6 +62,11 @@ def _rel_l2(x, ref):
     return float((x - ref).norm() / ref.norm())
 
 
+NATIVE_BF16 = computes_bf16_natively(torch.device("cpu"))
+needs_native_bf16 = pytest.mark.skipif(not NATIVE_BF16, reason="this CPU has no native bfloat16 kernels (AVX-512 or AMX)")
+
+
+@needs_native_bf16
 @pytest.mark.parametrize("encoder", ENCODERS)
 def test_bf16_precision_is_close_to_fp32(encoder):
     fast, plain = _pair("bf16", "fp32", encoder=encoder)
@@ -98,14 +103,24 @@ def test_nhwc_conv_activations_match_nchw(encoder):
 
 def test_precision_is_a_run_time_choice_not_a_config_field():
     slac = SLAC(tiny_config(), A, K)
-    assert slac.precision == "bf16" and "precision" not in slac.config.to_dict()
+    assert slac.precision == "auto" and "precision" not in slac.config.to_dict()
+    assert slac.uses_bf16 == NATIVE_BF16  # auto: bf16 exactly where the CPU computes it natively
     slac.precision = "fp32"
+    assert not slac.uses_bf16
     batch = random_batch(slac.config, 2, A, K, generator=torch.Generator().manual_seed(0))
     assert _features(slac, batch).dtype == torch.float32
-    with pytest.raises(ValueError, match=r"precision='fp16': expected one of bf16, fp32"):
+    with pytest.raises(ValueError, match=r"precision='fp16': expected one of auto, bf16, fp32"):
         slac.precision = "fp16"
     with pytest.raises(ValueError, match="precision='half'"):
         SLAC(tiny_config(), A, K, precision="half")
+
+
+@pytest.mark.skipif(NATIVE_BF16, reason="this CPU computes bfloat16 natively")
+def test_bf16_asked_for_on_a_cpu_without_it_is_a_clear_error():
+    slac = SLAC(tiny_config(), A, K, precision="bf16")
+    batch = random_batch(slac.config, 2, A, K, generator=torch.Generator().manual_seed(0))
+    with pytest.raises(RuntimeError, match="no native bfloat16 kernels"):
+        _features(slac, batch)
 
 
 @pytest.mark.parametrize("encoder", ["fusion", "concat", "vtt"])

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import math
 
 import numpy as np
@@ -143,7 +144,19 @@ def frozen(module: nn.Module):
             p.requires_grad_(True)
 
 
-PRECISIONS = ("bf16", "fp32")
+PRECISIONS = ("auto", "bf16", "fp32")
+
+
+@functools.lru_cache(maxsize=None)
+def computes_bf16_natively(device: torch.device) -> bool:
+    """Whether ``device`` has bfloat16 kernels for every op the encoders run. On the CPU that is oneDNN's own test
+    (AVX-512 or AMX): on an AVX2-only CPU oneDNN has no bf16 LSTM at all and its bf16 convolutions are reference
+    loops far slower than fp32."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    if device.type == "cpu":
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    return False
 
 
 class SLAC(nn.Module):
@@ -151,10 +164,11 @@ class SLAC(nn.Module):
 
     ``precision`` is how the encoder computes, a run-time choice that is not part of the config (nor saved with
     it): "bf16" runs its convolutions and matmuls under bfloat16 autocast (losses, latent filter, decoder, actor and
-    critics stay fp32), "fp32" runs everything in float32. It can be changed on a built module.
+    critics stay fp32), "fp32" runs everything in float32, "auto" (the default) is bf16 where the module's device
+    computes it natively (``computes_bf16_natively``) and fp32 elsewhere. It can be changed on a built module.
     """
 
-    def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int, precision: str = "bf16"):
+    def __init__(self, config: SlacConfig, action_dim: int, wrench_history_len: int, precision: str = "auto"):
         super().__init__()
         if isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 1:
             raise ValueError(f"action_dim={action_dim!r}: expected a positive int")
@@ -200,8 +214,18 @@ class SLAC(nn.Module):
     def alpha(self) -> torch.Tensor:
         return self.log_alpha.exp()
 
+    @property
+    def uses_bf16(self) -> bool:
+        """Whether the encoder runs under bfloat16 autocast on the current device ("auto" resolved)."""
+        if self.precision == "auto":
+            return computes_bf16_natively(self.device)
+        if self.precision == "bf16" and not computes_bf16_natively(self.device):
+            raise RuntimeError(f"precision='bf16': this {self.device.type} has no native bfloat16 kernels (on a CPU: "
+                               "AVX-512 or AMX); use precision='auto' or 'fp32'")
+        return self.precision == "bf16"
+
     def _encoder_precision(self):
-        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.uses_bf16)
 
     def prepare_batch(self, batch: dict) -> dict:
         """The boundary: validate a batch (``validate_batch``) and move it to this module's device, dones as float.
