@@ -4,9 +4,10 @@ Runs the default (bf16 encoder, NHWC convolutions on CPU, the actor-critic windo
 sequences) and the plain path (fp32, NCHW, the original SLAC's independent windows:
 ``SlacConfig.original_sampling``) side by side in one process,
 with parameter counts, forward MFLOPs per frame and the GFLOPs of one whole update (torch.utils.flop_counter), and
-a floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped bf16 matmul (11520x384 @
-384x1536, into a preallocated output; measured first): what the same math would cost if every op ran as fast as
-that matmul. A 4096^3 bf16 matmul is timed too (``bf16_matmul_gflops_4096``). The result, one JSON object
+a floor: that update's FLOPs at the rate this CPU sustains on a VTT-block-shaped matmul (11520x384 @ 384x1536,
+into a preallocated output; measured first; bf16 where the CPU computes it natively, fp32 elsewhere, as
+``precision="auto"`` does): what the same math would cost if every op ran as fast as that matmul. A 4096^3 matmul
+is timed too (``matmul_gflops_4096``; ``matmul_dtype`` says which). The result, one JSON object
 ``{"fusion": {"update_s": ..., "plain_update_s": ..., "speedup": ..., "params": ..., "mflops_per_frame": ...,
 "update_gflop": ..., "floor_s": ...}, ...}``, is the last line printed and is appended, with the commit, the
 machine, the torch version and the command, to ``results/slac_update.jsonl`` (``--results``).
@@ -41,6 +42,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
+from vt_slac.algorithm import computes_bf16_natively  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.encoders.base import run_convs_in_nchw  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
@@ -66,18 +68,17 @@ def update_gflop(slac: SLAC, replay: SequenceReplay) -> float:
     return counter.get_total_flops() / 1e9
 
 
-def bf16_matmul_gflops(m: int = 11520, k: int = 384, n: int = 1536) -> float:
-    """What this CPU sustains on a bf16 (m x k) @ (k x n) matmul. The default is VTT-block sized (K = 384, like
-    most of the model's matmuls): the rate the floor uses. The fastest of 15 calls: a floor is a best case, and
-    on a shared machine the fastest call is the least disturbed one."""
-    a, b = torch.randn(m, k, dtype=torch.bfloat16), torch.randn(k, n, dtype=torch.bfloat16)
+def matmul_gflops(dtype: torch.dtype, m: int = 11520, k: int = 384, n: int = 1536, calls: int = 15) -> float:
+    """What this CPU sustains on a (m x k) @ (k x n) matmul in ``dtype``. The default is VTT-block sized (K = 384,
+    like most of the model's matmuls): the rate the floor uses. The fastest of ``calls`` calls: a floor is a best
+    case, and on a shared machine the fastest call is the least disturbed one."""
+    a, b = torch.randn(m, k, dtype=dtype), torch.randn(k, n, dtype=dtype)
     # into one preallocated output: a fresh one per call would time the kernel's page faults too (glibc mmaps
     # blocks this large unless reuse_freed_memory is on)
-    out = torch.empty(m, n, dtype=torch.bfloat16)
-    for _ in range(3):
-        torch.matmul(a, b, out=out)
+    out = torch.empty(m, n, dtype=dtype)
+    torch.matmul(a, b, out=out)
     times = []
-    for _ in range(15):
+    for _ in range(calls):
         t0 = time.perf_counter()
         torch.matmul(a, b, out=out)
         times.append(time.perf_counter() - t0)
@@ -182,11 +183,14 @@ def main(argv: list[str] | None = None) -> int:
                                                                    (precision, layout))
     action_dim, history_len = 3, 25
     results = {}
-    peak = bf16_matmul_gflops()
-    square = bf16_matmul_gflops(4096, 4096, 4096)
+    # the dtype the encoders compute in at precision "auto": an AVX2-only CPU has no fast bf16 matmul at all
+    dtype = torch.bfloat16 if computes_bf16_natively(torch.device("cpu")) else torch.float32
+    dtype_name = str(dtype).removeprefix("torch.")
+    peak = matmul_gflops(dtype)
+    square = matmul_gflops(dtype, 4096, 4096, 4096, calls=3)
     print(f"torch {torch.__version__}, {args.threads} threads, action_dim={action_dim}, K={history_len}; "
-          f"bf16 matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that rate), "
-          f"{square:.0f} GFLOP/s at 4096^3")
+          f"{dtype_name} matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that "
+          f"rate), {square:.0f} GFLOP/s at 4096^3")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
               f"{'cpu s':>7} {'plain s' if args.against is None else 'B s':>8} {'speedup':>8}")
     print(header)
@@ -223,8 +227,9 @@ def main(argv: list[str] | None = None) -> int:
             "update_gflop": round(update_gflop(fast, replay), 3),
         }
         row["floor_s"] = float(f"{row['update_gflop'] / peak:.3g}")  # 3 significant digits: tiny at tiny sizes
-        row["bf16_matmul_gflops"] = round(peak, 1)
-        row["bf16_matmul_gflops_4096"] = round(square, 1)
+        row["matmul_dtype"] = dtype_name
+        row["matmul_gflops"] = round(peak, 1)
+        row["matmul_gflops_4096"] = round(square, 1)
         other = next((key for key in wall if key != "fast"), None)  # "plain", "against" or none
         if other:
             row[f"{other}_update_s"] = round(statistics.median(wall[other]), 4)

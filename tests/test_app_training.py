@@ -155,13 +155,16 @@ def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
     loaded = ckpt.load_checkpoint(run_dir)
     counters = loaded.trainer_state["counters"]
     assert counters["env_steps"] > 100 and counters["pretrain_updates"] == 10
-    # every finished episode stored its steps + 1 frames; an open one its reset frame and steps so far. The signal
-    # can land exactly between two episodes (the next reset is lazy), and then no episode is open.
+    # every finished episode stored its steps + 1 frames after seq_len - 1 = 3 padding frames; an open one its
+    # padding, reset frame and steps so far. The signal can land exactly between two episodes (the next reset is
+    # lazy), and then no episode is open.
     open_episode = int(loaded.replay_state["current_step"]) >= 0
-    assert loaded.replay_state["size"] == counters["env_steps"] + counters["episodes"] + open_episode
+    started = counters["episodes"] + open_episode
+    assert loaded.replay_state["start_padding"] == 3
+    assert loaded.replay_state["size"] == counters["env_steps"] + started * (1 + 3)
 
 
-def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, monkeypatch):
+def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, monkeypatch, wandb_service_stopped):
     pytest.importorskip("wandb")
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
@@ -175,6 +178,16 @@ def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, 
     for run in runs:
         (log,) = run.glob("run-*.wandb")
         assert log.stat().st_size > 1000  # the history records of the logged scalars
+
+
+@pytest.fixture
+def wandb_service_stopped():
+    """wandb.init starts a wandb-core service that outlives the run and keeps a core busy; a CLI process exits
+    and ends it, the test process must stop it itself."""
+    yield
+    import wandb
+
+    wandb.teardown()
 
 
 @pytest.mark.slow

@@ -137,7 +137,7 @@ def test_contact_label_is_force_norm_over_threshold():
 
 @pytest.mark.parametrize("name", ENCODERS)
 def test_alignment_and_contact_heads_learn_a_separable_signal(name):
-    """Images whose brightness encodes the force; contact when the force is large. A few hundred Adam steps
+    """Images whose brightness encodes the force; contact when the force is large. 600 Adam steps
     must separate matched from shuffled pairs and contact from free motion."""
     torch.manual_seed(0)
     size = 32 if name == "fusion_seed" else 16  # the published trunk's padding-1 convs leave no map of 16 px
@@ -155,7 +155,7 @@ def test_alignment_and_contact_heads_learn_a_separable_signal(name):
         history = wrench.unsqueeze(2).expand(n, 1, K, 6).clone()
         return images, wrench, history, contact_labels(wrench, config.contact_threshold)
 
-    for _ in range(300):
+    for _ in range(600):  # 300 left fusion at 0.77 alignment accuracy on an AVX2 CPU (0.98-0.99 at 600, seeds 0-2)
         images, wrench, history, labels = batch()
         source = (torch.arange(32) + 16) % 32  # half a batch away: mismatched levels
         _, align, contact, align_neg = encoder.forward_with_negatives(images, wrench, history, source)

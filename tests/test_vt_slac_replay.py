@@ -140,3 +140,49 @@ def test_bad_use_raises_clear_errors():
         replay.add(np.zeros(3, np.float32), 0.0, False, _obs(0, 1, rng), False)
     with pytest.raises(ValueError, match="capacity"):
         SequenceReplay(0, (3, SIZE, SIZE), A, K, S)
+
+
+def test_start_padding_gives_windows_of_short_episodes_padded_as_the_actor_sees_them():
+    from vt_slac.algorithm import ObservationHistory
+
+    rng = np.random.default_rng(0)
+    padding = S - 1  # SlacConfig.replay_start_padding
+    replay = SequenceReplay(200, (3, SIZE, SIZE), A, K, S, seed=0, start_padding=padding)
+    lengths = [2, 1, 3]  # every episode shorter than a window of S + 1 frames
+    _fill(replay, lengths, rng, terminal_every=1)
+    assert len(replay) == sum(lengths) + len(lengths) * (padding + 1)
+    assert replay.num_valid_starts() == sum(lengths) and replay.num_valid_starts(S + 3) == 1
+    batch = replay.sample(256)
+    steps, episodes = batch[C.IMAGES][:, :, 1, 0, 0].long(), batch[C.IMAGES][:, :, 0, 0, 0].long()
+    real = batch[C.WRENCH][..., 1] != 0  # padding frames are all zero
+    pads = (~real).sum(1)
+    # leading padding only, at most S - 1 frames of it (the reset frame and one transition are always real)
+    assert torch.equal(real, torch.arange(S + 1) >= pads[:, None])
+    assert pads.max() == S - 1 and pads.min() >= S - 1 - max(lengths) + 1
+    assert int(batch[C.IMAGES][~real].max()) == 0
+    assert torch.all(batch[C.ACTIONS][~real[:, 1:]] == 0) and torch.all(batch[C.REWARDS][~real[:, 1:]] == 0)
+    # every window ends inside its episode, the episode's last reward and terminal flag included
+    episode = episodes[:, -1]
+    assert torch.equal(steps[:, -1], S - pads)
+    rewards = (10 * episode[:, None] + steps[:, 1:]).float()
+    stepped = real[:, 1:] & (steps[:, 1:] > 0)  # transitions into a frame after the reset frame
+    assert torch.equal(batch[C.REWARDS][..., 0][stepped], rewards[stepped])
+    assert torch.all(batch[C.REWARDS][..., 0][~stepped] == 0)
+    ends = steps[:, -1] == torch.tensor(lengths)[episode]
+    assert ends.any() and torch.all(batch[C.DONES][ends, -1] == 1)
+    # the actor's input at an episode's first step: S - 1 zero frames, then the reset frame
+    history = ObservationHistory(S, A)
+    history.reset(_obs(0, 0, rng))
+    first_step = batch[C.IMAGES][pads == S - 1][0, :S]
+    assert torch.equal(first_step[:-1], torch.from_numpy(history.images[:-1]))
+    assert first_step[-1, 1, 0, 0] == 0  # the reset frame (step 0)
+
+
+def test_start_padding_is_part_of_the_state():
+    rng = np.random.default_rng(0)
+    padded = SequenceReplay(64, (3, SIZE, SIZE), A, K, S, start_padding=3)
+    _fill(padded, [5, 6], rng)
+    with pytest.raises(ValueError, match="start_padding"):
+        SequenceReplay(64, (3, SIZE, SIZE), A, K, S).load_state_dict(padded.state_dict())
+    with pytest.raises(ValueError, match="start_padding=-1"):
+        SequenceReplay(64, (3, SIZE, SIZE), A, K, S, start_padding=-1)

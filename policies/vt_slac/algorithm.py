@@ -235,7 +235,25 @@ class SLAC(nn.Module):
                        self.config.seq_len + 1)
         out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
         out[C.DONES] = out[C.DONES].float()
+        if C.IS_DEMO in batch:
+            is_demo = batch[C.IS_DEMO]
+            if not isinstance(is_demo, torch.Tensor) or tuple(is_demo.shape) != tuple(out[C.IMAGES].shape[:1]):
+                raise ValueError(f"batch['is_demo'] must be a (B,) tensor, B = {out[C.IMAGES].shape[0]}")
+            out[C.IS_DEMO] = is_demo.to(self.device).bool()
         return out
+
+    def sample(self, replay: SequenceReplay, batch_size: int, generator: torch.Generator | None = None,
+               seq_len: int | None = None, demos: SequenceReplay | None = None) -> dict:
+        """``batch_size`` sequences from ``replay``; with ``demos``, ``round(demo_fraction * batch_size)`` of them
+        (at least one) from the demo replay instead, first, flagged in ``batch['is_demo']``."""
+        if demos is None:
+            return replay.sample(batch_size, generator, seq_len=seq_len)
+        n_demo = min(batch_size - 1, max(1, round(self.config.demo_fraction * batch_size)))
+        parts = (demos.sample(n_demo, generator, seq_len=seq_len),
+                 replay.sample(batch_size - n_demo, generator, seq_len=seq_len))
+        batch = {key: torch.cat([part[key] for part in parts]) for key in C.BATCH_KEYS}
+        batch[C.IS_DEMO] = torch.arange(batch_size) < n_demo
+        return batch
 
     def encode(self, images: torch.Tensor, wrench: torch.Tensor, wrench_history: torch.Tensor) -> torch.Tensor:
         """uint8 images (B, T, 3, H, W) and wrench -> float32 features (B, T, D)."""
@@ -299,7 +317,7 @@ class SLAC(nn.Module):
         ``update_actor_critic``."""
         x = self._latent_windows(batch, features)
         critic_loss, _ = self._critic_loss(x)
-        actor_loss, alpha_loss, _ = self._actor_and_alpha_losses(x)
+        actor_loss, alpha_loss, _, _ = self._actor_and_alpha_losses(x)
         return {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
 
     def _latent_windows(self, batch: dict, features: torch.Tensor | None) -> dict[str, torch.Tensor]:
@@ -319,7 +337,10 @@ class SLAC(nn.Module):
         with torch.set_grad_enabled(cfg.critic_grad_to_encoder), frozen(self.latent):
             _, _, z1, z2 = self.latent.posterior(feats, acts)
         z = torch.cat([z1, z2], dim=-1)
+        is_demo = batch.get(C.IS_DEMO)
         return {
+            # (N,) which windows are demonstrations (each sequence's windows follow one another, as ``windows`` cuts)
+            "is_demo": None if is_demo is None else is_demo.repeat_interleave(feats.shape[0] // is_demo.shape[0]),
             "feats": feats.detach(),  # the actor never trains the encoder
             "acts": acts,
             "z_now": z[:, -2] if cfg.critic_grad_to_encoder else z[:, -2].detach(),
@@ -338,24 +359,45 @@ class SLAC(nn.Module):
         q1, q2 = self.critic(x["z_now"], acts[:, -1])
         return (q1 - target_q).pow(2).mean() + (q2 - target_q).pow(2).mean(), q1
 
-    def _actor_and_alpha_losses(self, x: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        pi_action, log_pi = self.actor.sample(x["feats"][:, :-1], x["acts"][:, :-1])
+    def bc_weight_now(self) -> float:
+        """The behaviour-cloning weight at this update: ``bc_weight``, fading linearly to 0 over
+        ``bc_fade_updates`` actor-critic updates."""
+        cfg = self.config
+        if cfg.bc_fade_updates == 0:
+            return cfg.bc_weight
+        return cfg.bc_weight * max(0.0, 1.0 - int(self.num_updates) / cfg.bc_fade_updates)
+
+    def _actor_and_alpha_losses(self, x: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Actor loss E[alpha log pi - min Q], plus on demo windows the faded behaviour-cloning term; the
+        temperature loss; log pi; the BC term (0 without demos)."""
+        state, previous = x["feats"][:, :-1], x["acts"][:, :-1]
+        pi_action, log_pi = self.actor.sample(state, previous)
         with frozen(self.critic):  # the actor is scored by the critics, it does not train them
             q_pi = torch.min(*self.critic(x["z_now"].detach(), pi_action))
         actor_loss = (self.alpha.detach() * log_pi - q_pi).mean()
+        bc = torch.zeros((), device=self.device)
+        weight = self.bc_weight_now()
+        if x["is_demo"] is not None and weight > 0 and bool(x["is_demo"].any()):
+            demo = x["is_demo"]
+            # TD3+BC: squared error of the deterministic action to the demonstrated one, scaled by mean|Q| (at
+            # least 1, so that the term counts while the critics are still near 0)
+            bc = (self.actor.act(state[demo], previous[demo]) - x["acts"][demo, -1]).pow(2).sum(-1).mean()
+            actor_loss = actor_loss + weight * q_pi.detach().abs().mean().clamp(min=1.0) * bc
         alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
-        return actor_loss, alpha_loss, log_pi
+        return actor_loss, alpha_loss, log_pi, bc
 
     # --- the steps --------------------------------------------------------------------------------------------
-    def update(self, replay: SequenceReplay, generator: torch.Generator | None = None) -> dict[str, float]:
-        """One model step, then one actor-critic step, on batches sampled from ``replay`` as the config says
-        (``ac_windows_per_sequence``, ``ac_windows_from_model_batch``)."""
+    def update(self, replay: SequenceReplay, generator: torch.Generator | None = None,
+               demos: SequenceReplay | None = None) -> dict[str, float]:
+        """One model step, then one actor-critic step, on batches sampled from ``replay`` (and ``demos``, see
+        ``sample``) as the config says (``ac_windows_per_sequence``, ``ac_windows_from_model_batch``)."""
         cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
         if not cfg.samples_one_batch:  # a model batch, then an actor-critic batch of its own
-            metrics = self.update_model(replay.sample(cfg.model_batch_size, generator))
-            ac_batch = replay.sample(cfg.ac_batch_size // w, generator, seq_len=s + w - 1)
+            metrics = self.update_model(self.sample(replay, cfg.model_batch_size, generator, demos=demos))
+            ac_batch = self.sample(replay, cfg.ac_batch_size // w, generator, seq_len=s + w - 1, demos=demos)
             return {**metrics, **self.update_actor_critic(ac_batch)}
-        batch = self.prepare_batch(replay.sample(cfg.model_batch_size, generator, seq_len=s + w - 1))
+        batch = self.prepare_batch(self.sample(replay, cfg.model_batch_size, generator, seq_len=s + w - 1,
+                                               demos=demos))
         # the actor-critic step reads every frame's features as the encoder gives them before the model step: the
         # model pass's for the first S+1 frames, one no-grad pass for the rest. With critic_grad_to_encoder the
         # critic needs features with gradient and encodes the frames itself, after the model step.
@@ -391,14 +433,14 @@ class SLAC(nn.Module):
         check_finite({"critic_loss": critic_loss}, step)
         self._step("critic", critic_loss)
         # actor and temperature, against the just-updated critics
-        actor_loss, alpha_loss, log_pi = self._actor_and_alpha_losses(x)
+        actor_loss, alpha_loss, log_pi, bc = self._actor_and_alpha_losses(x)
         check_finite({"actor_loss": actor_loss, "alpha_loss": alpha_loss}, step)
         self._step("actor", actor_loss)
         self._step("alpha", alpha_loss)
         self.soft_update_targets()
         self.num_updates += 1
         values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
-                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean()}
+                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean(), "bc": bc}
         return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
 
     @torch.no_grad()

@@ -83,6 +83,17 @@ class SlacConfig:
     # ac_batch_size == model_batch_size * ac_windows_per_sequence when ac_windows_per_sequence > 1.
     ac_windows_from_model_batch: bool = True
 
+    # --- demonstrations (not in the paper: SLAC learned from its own experience only) -------------------------
+    # With a demo replay (``SLAC.update(replay, demos=...)``), this share of every model and actor-critic batch
+    # is drawn from the demonstrations and the rest from the online replay (half and half, as RLPD).
+    demo_fraction: float = 0.5
+    # Behaviour cloning on the demo windows of the actor-critic batch: the actor loss gains
+    # bc_weight * max(mean|Q|, 1) * ||tanh(mean action) - demo action||^2 (TD3+BC's term; mean|Q| makes the weight
+    # independent of the reward scale, 0.4 = TD3+BC's alpha of 2.5). The weight fades linearly to 0 over the first
+    # bc_fade_updates actor-critic updates (0: it never fades). No demos, no term.
+    bc_weight: float = 0.4
+    bc_fade_updates: int = 0
+
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> None:
             raise ValueError(f"SlacConfig.{name}={getattr(self, name)!r} is invalid: expected {expected}")
@@ -110,6 +121,12 @@ class SlacConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 fail(name, "a finite number >= 0")
+        if not (isinstance(self.demo_fraction, (int, float)) and 0.0 < self.demo_fraction < 1.0):
+            fail("demo_fraction", "a number in (0, 1)")
+        if not (isinstance(self.bc_weight, (int, float)) and math.isfinite(self.bc_weight) and self.bc_weight >= 0):
+            fail("bc_weight", "a finite number >= 0")
+        if isinstance(self.bc_fade_updates, bool) or not isinstance(self.bc_fade_updates, int) or self.bc_fade_updates < 0:
+            fail("bc_fade_updates", "an int >= 0 (0: no fade)")
         if not 0.0 <= self.gamma <= 1.0:
             fail("gamma", "a number in [0, 1]")
         if not 0.0 < self.tau <= 1.0:
@@ -146,6 +163,14 @@ class SlacConfig:
         """True when one sampled batch feeds both the model and the actor-critic step (see
         ``ac_windows_from_model_batch``)."""
         return self.ac_windows_from_model_batch and self.ac_windows_per_sequence > 1
+
+    @property
+    def replay_start_padding(self) -> int:
+        """Zero frames the replay writes before each episode's reset frame (``SequenceReplay.start_padding``):
+        S - 1, as many as pad the actor's input at an episode's first step. A model window then fits any episode
+        of one transition or more; a shared sequence of S + ac_windows_per_sequence frames, any episode of
+        ac_windows_per_sequence transitions or more."""
+        return self.seq_len - 1
 
     def original_sampling(self) -> "SlacConfig":
         """The same hyperparameters with the original SLAC's sampling: independent actor-critic windows, sampled

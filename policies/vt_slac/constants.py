@@ -17,6 +17,9 @@ ACTIONS = "actions"
 REWARDS = "rewards"
 DONES = "dones"
 
+#: optional: (B,) bool, True for a sequence drawn from the demonstrations (behaviour cloning applies to its windows)
+IS_DEMO = "is_demo"
+
 FRAME_KEYS = (IMAGES, WRENCH, WRENCH_HISTORY)
 TRANSITION_KEYS = (ACTIONS, REWARDS, DONES)
 BATCH_KEYS = FRAME_KEYS + TRANSITION_KEYS

@@ -5,6 +5,13 @@ that led *into* it (action, reward, terminal flag) and the frame's step number i
 reset frame). A window of T frames starting at slot ``j`` is valid iff it does not cross the write head and
 ``episode_step[j + T - 1] == episode_step[j] + T - 1``: the step numbers are consecutive only inside one episode
 (any reset in between makes the last one smaller), so a window never spans two episodes.
+
+``start_padding`` P > 0 writes P all-zero frames (zero action, reward and flags) before every reset frame, numbered
+0..P-1, the reset frame P: windows may then begin before an episode's first frame, zero-padded exactly as
+``ObservationHistory`` pads the actor's input at an episode start. So the first steps of an episode train the
+actor on the input it acts from, and an episode shorter than a window (a success after a few steps) still gives
+windows, its last reward included. A window's first ``seq_len + 1`` frames hold at most ``seq_len - 1`` of them
+(as many as the actor ever sees): the reset frame and its first transition are always real.
 """
 
 from __future__ import annotations
@@ -49,11 +56,16 @@ def _check_obs(obs: dict, image_shape: tuple[int, int, int], history_len: int) -
 
 class SequenceReplay:
     def __init__(self, capacity: int, image_shape: tuple[int, int, int], action_dim: int, wrench_history_len: int,
-                 seq_len: int, seed: int | None = None):
+                 seq_len: int, seed: int | None = None, start_padding: int = 0):
         for name, value in (("capacity", capacity), ("action_dim", action_dim),
                             ("wrench_history_len", wrench_history_len), ("seq_len", seq_len)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"SequenceReplay {name}={value!r}: expected a positive int")
+        if isinstance(start_padding, bool) or not isinstance(start_padding, (int, np.integer)) or start_padding < 0:
+            raise ValueError(f"SequenceReplay start_padding={start_padding!r}: expected an int >= 0")
+        self.start_padding = int(start_padding)
+        # the earliest step number a window may start at: at most seq_len - 1 padding frames in its first S + 1
+        self._first_start_step = max(0, self.start_padding - (int(seq_len) - 1))
         image_shape = tuple(int(s) for s in image_shape)
         if len(image_shape) != 3 or image_shape[0] != 3 or min(image_shape) < 1:
             raise ValueError(f"SequenceReplay image_shape={image_shape}: expected (3, H, W)")
@@ -118,8 +130,13 @@ class SequenceReplay:
         self._current_step = step
 
     def add_first(self, obs: dict) -> None:
-        """The reset observation of a new episode (closes an open one)."""
-        self._write(obs, 0.0, 0.0, False, 0)
+        """The reset observation of a new episode (closes an open one), after ``start_padding`` zero frames."""
+        if self.start_padding:
+            zeros = {key: np.zeros_like(np.asarray(obs[key])) for key in (K_.OBS_PIXELS, K_.OBS_WRENCH,
+                                                                          K_.OBS_WRENCH_HISTORY)}
+            for step in range(self.start_padding):
+                self._write(zeros, 0.0, 0.0, False, step)
+        self._write(obs, 0.0, 0.0, False, self.start_padding)
 
     def add(self, action, reward: float, terminated: bool, next_obs: dict, episode_end: bool) -> None:
         """One transition: ``action`` taken, ``reward`` and ``next_obs`` received. ``terminated``: a true terminal
@@ -143,7 +160,8 @@ class SequenceReplay:
     def _valid(self, logical_starts: np.ndarray, frames: int) -> np.ndarray:
         first = (self._oldest() + logical_starts) % self.capacity
         last = (first + frames - 1) % self.capacity
-        return self.episode_step[last] - self.episode_step[first] == frames - 1
+        return ((self.episode_step[last] - self.episode_step[first] == frames - 1)
+                & (self.episode_step[first] >= self._first_start_step))
 
     def num_valid_starts(self, frames: int | None = None) -> int:
         """How many windows of ``frames`` (default seq_len + 1) frames can be sampled now (O(size))."""
@@ -189,13 +207,14 @@ class SequenceReplay:
         """Everything needed to resume exactly (tensors and ints, loadable with ``torch.load(weights_only=True)``)."""
         state = {name: torch.from_numpy(getattr(self, name)[: self._size].copy()) for name in self._ARRAYS}
         state.update(capacity=self.capacity, image_shape=list(self.image_shape), action_dim=self.action_dim,
-                     wrench_history_len=self.wrench_history_len, seq_len=self.seq_len, pos=self._pos,
+                     wrench_history_len=self.wrench_history_len, seq_len=self.seq_len,
+                     start_padding=self.start_padding, pos=self._pos,
                      size=self._size, current_step=self._current_step, generator=self._generator.get_state())
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        for name in ("capacity", "action_dim", "wrench_history_len", "seq_len"):
-            if int(state[name]) != getattr(self, name):
+        for name in ("capacity", "action_dim", "wrench_history_len", "seq_len", "start_padding"):
+            if int(state.get(name, 0)) != getattr(self, name):
                 raise ValueError(f"replay state has {name}={state[name]}, this replay has {getattr(self, name)}")
         if tuple(state["image_shape"]) != self.image_shape:
             raise ValueError(f"replay state has image_shape={tuple(state['image_shape'])}, this replay has "

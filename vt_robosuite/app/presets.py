@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from vt_robosuite.envs.registration import TASK_IDS as _TASKS_WITH_EXPERTS  # every robosuite task has one
+
 
 @dataclass
 class Schedule:
@@ -29,6 +31,10 @@ class Schedule:
     # the final evaluation, video and checkpoint any more, learning stops early and the run ends normally
     # (summary.json says so). cpu-quick uses it so the README's job ends in time even on a busy machine.
     time_budget_s: float | None = None
+    # Demonstrations (app/demos.py): "none" (the paper's SLAC) or "expert:N", N scripted-expert episodes with
+    # Gaussian action noise of std demo_noise, collected before the random steps into a replay of their own
+    demos: str = "none"
+    demo_noise: float = 0.1
     slac_overrides: dict = field(default_factory=dict)
 
 
@@ -46,25 +52,27 @@ def _paper(task: str) -> Schedule:
 
 
 def _cpu_quick(task: str) -> Schedule:
-    # Sized by measurement on the 2-core CPU machine so that `vt-slac train` (DoorOpen-v0, fusion) ends within 15
-    # minutes including imports, env creation, the random baseline, evaluations, the video and the checkpoints
-    # (docs/training.md has the measured numbers). 64 px images and a model batch of 8 sequences (64 actor-critic
-    # windows cut from them) make an update ~6x cheaper than the paper's sizes; one update round every 2 env steps
-    # halves the paper's update-to-data ratio. The time budget is a guard for a busy machine, not the plan.
+    # The README's main job: `vt-slac train` (DoorOpen-v0, fusion) ends within 15 minutes on 2 CPU cores including
+    # imports, env creation, the random baseline, the demonstrations, evaluations, the video and the checkpoints
+    # (docs/training.md has the measured run). 20 scripted-expert episodes seed it (SLAC alone needs ~25k env
+    # steps, hours on a CPU); 64 px images and a model batch of 8 sequences (32 actor-critic windows cut from them)
+    # make an update cheap; one update round every 2 env steps. The time budget is a guard for a busy machine.
     return Schedule(
         total_env_steps=6_000,
         initial_random_steps=1_000,
         pretrain_model_updates=300,
         update_every=2,
         eval_every_episodes=5,
-        eval_episodes=5,
-        baseline_episodes=5,
+        eval_episodes=10,
+        baseline_episodes=10,
         checkpoint_every_steps=2_000,
         replay_capacity=8_000,
         camera_size=64,
         time_budget_s=870.0,
+        demos="expert:20" if task in _TASKS_WITH_EXPERTS else "none",
         # vtt: 16-px patches tile the 64-px image (4x4 = 16 image tokens; the paper's 14-px patches need 84 or 56)
-        slac_overrides={"model_batch_size": 8, "ac_batch_size": 64, "vtt_patch_size": 16},
+        slac_overrides={"model_batch_size": 8, "ac_batch_size": 32, "ac_windows_per_sequence": 4,
+                        "vtt_patch_size": 16},
     )
 
 

@@ -106,6 +106,11 @@ def validate(config: RunConfig) -> None:
                  "actor_critic_updates_per_round", "baseline_episodes"):
         if getattr(s, name) < 0:
             raise UsageError(f"{name} must be >= 0, got {getattr(s, name)}")
+    if not s.demo_noise >= 0:
+        raise UsageError(f"demo_noise must be >= 0, got {s.demo_noise}")
+    from vt_robosuite.app.demos import parse_demos
+
+    parse_demos(s.demos, config.task)
     if config.slac.get("encoder", config.encoder) != config.encoder:
         raise UsageError(f"--set encoder={config.slac['encoder']} conflicts with --encoder {config.encoder}; use --encoder")
     from vt_slac.config import SlacConfig

@@ -25,7 +25,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="continue a run: its folder (latest checkpoint) or one checkpoint folder")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a schedule or SlacConfig field, e.g. --set eval_episodes=20 "
-                             "--set slac.batch_size_sac=64 (repeatable)")
+                             "--set slac.ac_batch_size=64 (repeatable)")
+    parser.add_argument("--demos", metavar="SOURCE",
+                        help="demonstrations mixed into every batch: expert:N (N scripted-expert episodes) or none "
+                             "(the paper's SLAC); default: the preset's (cpu-quick: expert:20, others: none)")
     parser.add_argument("--wandb", action="store_true", help="also log to Weights & Biases (if installed)")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: the idle cores, by load average; oversubscribed OpenMP "
                         "threads slow updates down by an order of magnitude)")
@@ -55,6 +58,8 @@ def _run(args: argparse.Namespace) -> int:
     from vt_robosuite.app.run_lock import run_lock
     from vt_robosuite.app.trainer import Trainer
 
+    if args.demos is not None:  # the same as --set schedule.demos=SOURCE (so --resume checks it like one)
+        args.overrides = [*args.overrides, f"schedule.demos={args.demos}"]
     if args.threads is not None and args.threads < 1:
         raise UsageError(f"--threads must be >= 1, got {args.threads}")
     torch.set_num_threads(args.threads or auto_threads())

@@ -14,6 +14,7 @@ import numpy as np
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app import rollout
+from vt_robosuite.app.demos import collect_expert_demos, parse_demos
 from vt_robosuite.app.metrics import RunLogger, read_csv
 from vt_robosuite.app.run_config import RunConfig
 from vt_robosuite.app.tasks import make_env
@@ -72,8 +73,12 @@ class Trainer:
         from vt_slac.replay import SequenceReplay
 
         # the replay's own torch generator draws the windows; its state is part of state_dict (exact resume)
+        slac_config = config.slac_config()
         self.replay = SequenceReplay(self.schedule.replay_capacity, (3, height, width), action_dim, history_len,
-                                     config.slac_config().seq_len, seed=config.seed)
+                                     slac_config.seq_len, seed=config.seed,
+                                     start_padding=slac_config.replay_start_padding)
+        self.demo_source = parse_demos(self.schedule.demos, config.task)
+        self.demos: SequenceReplay | None = None  # filled at the start of the run (or restored)
         self.history = rollout.make_history(self.slac)
         if resume is not None:
             self._restore(resume)
@@ -129,7 +134,7 @@ class Trainer:
             "version": STATE_VERSION, "task": self.config.task, "encoder": self.config.encoder,
             "counters": asdict(self.counters), "baseline": self.baseline, "last_eval": self.last_eval,
             "optimizers": {name: opt.state_dict() for name, opt in self.slac.optimizers.items()},
-            "rng": rng,
+            "rng": rng, "demos": None if self.demos is None else self.demos.state_dict(),
         }
 
     def _restore(self, resume: ckpt.LoadedCheckpoint) -> None:
@@ -154,6 +159,9 @@ class Trainer:
         if resume.replay_state is None:
             raise ckpt.CheckpointError(f"{resume.path / ckpt.REPLAY} is missing: cannot resume without the replay")
         self.replay.load_state_dict(resume.replay_state)
+        if state.get("demos") is not None:
+            self.demos = self._demo_replay(int(state["demos"]["capacity"]))
+            self.demos.load_state_dict(state["demos"])
 
     def save(self, reason: str) -> Path | None:
         name = ckpt.checkpoint_name(self.counters.env_steps,
@@ -198,6 +206,8 @@ class Trainer:
         try:
             if self.baseline is None:
                 self._measure_baseline()
+            if self.demos is None and self.demo_source.kind != "none" and self.stop_signal is None:
+                self._collect_demos()
             if self.stop_signal is None:
                 self._loop()
             if self.stop_signal is not None:
@@ -233,6 +243,29 @@ class Trainer:
         self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
         self._print(f"random policy: success {summary.success_rate:.2f}, return {summary.return_mean:.2f} "
                     f"over {summary.episodes} episodes")
+
+    def _demo_replay(self, capacity: int):
+        from vt_slac.replay import SequenceReplay
+
+        cfg = self.slac.config
+        return SequenceReplay(capacity, self.replay.image_shape, self.slac.action_dim, self.slac.wrench_history_len,
+                              cfg.seq_len, seed=self.config.seed + 1, start_padding=cfg.replay_start_padding)
+
+    def _collect_demos(self) -> None:
+        source, s = self.demo_source, self.schedule
+        self._bar.set_description("expert demos")
+        episodes = collect_expert_demos(self.config.task, source.episodes, s.demo_noise, self.config.seed,
+                                        s.camera_size)
+        capacity = sum(len(e.steps) + 1 for e in episodes) + len(episodes) * self.slac.config.replay_start_padding
+        self.demos = self._demo_replay(capacity)
+        for episode in episodes:
+            episode.write_to(self.demos)
+        successes = sum(e.success for e in episodes)
+        steps = sum(len(e.steps) for e in episodes)
+        self.logger.scalars("demos", {"episodes": len(episodes), "success_rate": successes / len(episodes),
+                                      "steps": steps}, 0)
+        self._print(f"demonstrations: {len(episodes)} expert episodes ({steps} steps, success {successes}/"
+                    f"{len(episodes)}, action noise {s.demo_noise})")
 
     def _start_episode(self):
         # The very first reset seeds the env; later ones continue its RNG (restored on resume).
@@ -318,7 +351,7 @@ class Trainer:
         s, c = self.schedule, self.counters
         paired = min(s.model_updates_per_round, s.actor_critic_updates_per_round)
         for _ in range(paired):
-            self._record_losses(self.slac.update(self.replay))
+            self._record_losses(self.slac.update(self.replay, demos=self.demos))
             c.model_updates += 1
             c.actor_critic_updates += 1
         for _ in range(s.model_updates_per_round - paired):
@@ -326,12 +359,14 @@ class Trainer:
         for _ in range(s.actor_critic_updates_per_round - paired):
             cfg = self.slac.config
             windows = cfg.ac_windows_per_sequence
-            batch = self.replay.sample(cfg.ac_batch_size // windows, seq_len=cfg.seq_len + windows - 1)
+            batch = self.slac.sample(self.replay, cfg.ac_batch_size // windows, seq_len=cfg.seq_len + windows - 1,
+                                     demos=self.demos)
             self._record_losses(self.slac.update_actor_critic(batch))
             c.actor_critic_updates += 1
 
     def _update_model(self) -> None:
-        self._record_losses(self.slac.update_model(self.replay.sample(self.slac.config.model_batch_size)))
+        batch = self.slac.sample(self.replay, self.slac.config.model_batch_size, demos=self.demos)
+        self._record_losses(self.slac.update_model(batch))
         self.counters.model_updates += 1
 
     def _record_losses(self, metrics: dict) -> None:
