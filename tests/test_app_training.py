@@ -326,3 +326,26 @@ def test_failed_final_checkpoint_exits_non_zero_naming_the_last_saved_step(short
     assert "done:" not in out
     assert ckpt.find_checkpoint(run_dir).name == "step_000000200"
     assert _counters(run_dir)["env_steps"] == 200  # summary.json is still the one of the finished 200-step run
+
+
+@pytest.mark.slow
+def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path):
+    """DoorOpen with --demos expert:2: the demo replay holds every demo step (padding included) apart from the
+    online replay, checkpoints carry it, a resume continues with the very same demos instead of new ones."""
+    run_dir = tmp_path / "demos"
+    door = ["--task", "DoorOpen-v0", "--demos", "expert:2", "--set", "replay_capacity=120",
+            "--set", "initial_random_steps=40", "--set", "checkpoint_every_steps=50", "--set", "video=false"]
+    sets = [arg for item in TINY if not item.startswith(("initial_random", "checkpoint_every", "replay_capacity"))
+            for arg in ("--set", item)]
+    base = ["train", "--no-progress", "--threads", "1", *sets]
+    assert main([*base, *door, "--out", str(run_dir), "--steps", "60"]) == 0
+    first = ckpt.load_checkpoint(run_dir)
+    demos = first.trainer_state["demos"]
+    assert demos is not None and demos["start_padding"] == 3
+    steps = int((demos["episode_step"] >= 3).sum()) - 2  # frames after the padding, less the two reset frames
+    assert demos["size"] == demos["capacity"] == steps + 2 * (1 + 3)
+    assert first.replay_state["capacity"] == 120  # the online replay, apart
+    assert main(["train", "--no-progress", "--threads", "1", "--resume", str(run_dir), "--steps", "100"]) == 0
+    resumed = ckpt.load_checkpoint(run_dir).trainer_state["demos"]
+    assert all(torch.equal(torch.as_tensor(resumed[k]), torch.as_tensor(demos[k]))
+               for k in ("images", "actions", "rewards", "episode_step"))

@@ -243,3 +243,23 @@ def test_cpu_learn_schedule_keeps_the_whole_run_and_updates_every_step():
     assert s.update_every == 1 and s.model_updates_per_round == 1 and s.actor_critic_updates_per_round == 1
     assert s.initial_random_steps == 10_000 and s.pretrain_model_updates >= 1_000
     assert s.slac_overrides["model_batch_size"] >= 16
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("expert:0", "expert:N with N a positive number"), ("expert:many", "expert:N with N a positive number"),
+    ("dataset", "expected 'none' or 'expert:N'"), ("expert:5", "ToyReach-v0 has no scripted expert")])
+def test_bad_demos_are_usage_errors_before_any_run_folder(spec, message, capsys, tmp_path):
+    task = "ToyReach-v0" if spec == "expert:5" else "DoorOpen-v0"
+    assert main(["train", "--task", task, "--demos", spec, "--out", str(tmp_path / "run")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def test_demos_default_to_the_preset_and_a_resume_keeps_them(tmp_path):
+    assert build_run_config("DoorOpen-v0", "fusion", 0, "cpu-quick", "cpu").schedule.demos == "expert:20"
+    assert build_run_config("DoorOpen-v0", "fusion", 0, "cpu-learn", "cpu").schedule.demos == "none"
+    assert build_run_config("ToyReach-v0", "fusion", 0, "cpu-quick", "cpu").schedule.demos == "none"
+    config = build_run_config("DoorOpen-v0", "fusion", 0, "cpu-quick", "cpu", overrides=["schedule.demos=none"])
+    assert config.schedule.demos == "none"
+    with pytest.raises(UsageError, match="changes the stored config"):
+        check_resume_flags(config, overrides=["schedule.demos=expert:3"])

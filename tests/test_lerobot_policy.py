@@ -41,8 +41,10 @@ def make_policy(**overrides) -> VTSlacPolicy:
     return policy
 
 
-def lerobot_batch(b: int = 4, pad_last: bool = False) -> dict:
-    """What lerobot-train's dataloader yields for vt_slac's delta indices (video frames as float in [0, 1])."""
+def lerobot_batch(b: int = 4, pad_last: bool = False, terminated: bool = False, pad_first: int = 0) -> dict:
+    """What lerobot-train's dataloader yields for vt_slac's delta indices (video frames as float in [0, 1]):
+    ``pad_last`` marks the last sample's window as running past its episode's end (``terminated``: a terminal
+    end), ``pad_first`` its first frames as lying before its episode's start."""
     g = torch.Generator().manual_seed(1)
     batch = {
         IMAGE_KEY: torch.randint(0, 256, (b, S + 1, 3, IMAGE, IMAGE), generator=g).float() / 255,
@@ -53,8 +55,13 @@ def lerobot_batch(b: int = 4, pad_last: bool = False) -> dict:
         "action_is_pad": torch.zeros(b, S, dtype=torch.bool),
         f"{IMAGE_KEY}_is_pad": torch.zeros(b, S + 1, dtype=torch.bool),
     }
+    batch["next.terminated"] = torch.zeros(b, 1, dtype=torch.bool)
     if pad_last:
         batch[f"{IMAGE_KEY}_is_pad"][-1, -1] = True
+        batch["next.terminated"][-1] = terminated
+    if pad_first:
+        batch[f"{IMAGE_KEY}_is_pad"][-1, :pad_first] = True
+        batch["action_is_pad"][-1, :pad_first] = True
     return batch
 
 
@@ -67,9 +74,9 @@ def test_slac_fields_are_the_cores_and_flags_parse():
                                                "--lr_actor=0.001", "--device=cpu"])
     assert (config.encoder, config.seq_len, config.conv_channels, config.lr_actor) == ("poe", 5, (8, 8, 8, 8), 0.001)
     assert config.slac_config() == SlacConfig(encoder="poe", seq_len=5, conv_channels=(8, 8, 8, 8), lr_actor=0.001)
-    assert config.observation_delta_indices == [0, 1, 2, 3, 4, 5]
-    assert config.action_delta_indices == config.reward_delta_indices == [0, 1, 2, 3, 4]
-    assert config.drop_n_last_frames == 5
+    assert config.observation_delta_indices == [-4, -3, -2, -1, 0, 1]  # frames t-S+1 .. t+1 for seq_len 5
+    assert config.action_delta_indices == config.reward_delta_indices == [-4, -3, -2, -1, 0]
+    assert config.drop_n_last_frames == 0
     with pytest.raises(ValueError, match="encoder"):  # the core's validation runs
         VTSlacConfig(encoder="resnet", device="cpu")
 
@@ -163,13 +170,35 @@ def test_optim_groups_carry_the_cores_learning_rates_and_update_moves_targets():
     assert int(policy.slac.num_updates) == 1
 
 
-def test_windows_that_cross_an_episode_end_are_dropped():
+def test_a_window_past_a_time_limit_end_is_dropped():
     policy = make_policy()
     core, n = policy.core_batch(lerobot_batch(b=4, pad_last=True))
     assert n == 3 and core[C.IMAGES].shape[0] == 3 and core[C.IMAGES].dtype == torch.uint8
-    assert core[C.REWARDS].shape == (3, S, 1) and not core[C.DONES].any()
+    assert core[C.REWARDS].shape == (3, S, 1) and not core[C.DONES].any() and core[C.IS_DEMO].all()
     with pytest.raises(ValueError, match="at least 2"):
         policy.core_batch(lerobot_batch(b=2, pad_last=True))
+
+
+def test_a_window_ending_an_episode_in_success_is_kept_with_its_done_flag_and_reward():
+    policy = make_policy()
+    batch = lerobot_batch(b=4, pad_last=True, terminated=True)
+    core, n = policy.core_batch(batch)
+    assert n == 4
+    assert core[C.DONES][:, :, 0].tolist() == [[0.0] * S] * 3 + [[0.0] * (S - 1) + [1.0]]
+    assert torch.equal(core[C.REWARDS][-1, :, 0], batch["next.reward"][-1])  # the terminal reward included
+    # the reward reaches the reward model and the critic's target sees done = 1
+    x = policy.slac._latent_windows(policy.slac.prepare_batch(core), None)
+    assert x["done"][-1, 0] == 1.0 and x["reward"][-1, 0] == batch["next.reward"][-1, -1]
+
+
+def test_frames_before_an_episode_start_are_zeroed_as_the_actors_history_pads_them():
+    policy = make_policy()
+    core, _ = policy.core_batch(lerobot_batch(b=4, pad_first=2))
+    assert core[C.IMAGES][-1, :2].eq(0).all() and core[C.WRENCH][-1, :2].eq(0).all()
+    assert core[C.WRENCH_HISTORY][-1, :2].eq(0).all()
+    assert core[C.ACTIONS][-1, :1].eq(0).all() and core[C.REWARDS][-1, :1].eq(0).all()  # transitions into padding
+    assert core[C.IMAGES][-1, 2:].ne(0).any() and core[C.ACTIONS][-1, 1:].ne(0).any()  # the real part kept
+    assert core[C.IMAGES][0].ne(0).any()
 
 
 def test_select_action_keeps_and_resets_the_episode_history():

@@ -92,3 +92,15 @@ def test_demo_settings_are_checked():
         tiny_config(bc_weight=-1.0)
     with pytest.raises(ValueError, match="bc_fade_updates"):
         tiny_config(bc_fade_updates=-5)
+
+
+def test_log_prob_of_a_sampled_action_is_the_samples_own():
+    from vt_slac.actor_critic import Actor
+
+    torch.manual_seed(0)
+    actor = Actor(3, 8, A, 16)
+    features, actions = torch.randn(64, 3, 8), torch.rand(64, 2, A) * 2 - 1
+    action, log_prob = actor.sample(features, actions)
+    inside = (action.abs() < 0.999).all(-1)  # where the clip of the given action does not bite
+    torch.testing.assert_close(actor.log_prob(features, actions, action)[inside], log_prob[inside], rtol=1e-3,
+                               atol=1e-3)

@@ -17,6 +17,9 @@ from vt_slac.config import SlacConfig
 # `wrench_history` observations to these, and `vt-slac record` stores them under the same names.
 OBS_WRENCH = f"{OBS_STR}.wrench"
 OBS_WRENCH_HISTORY = f"{OBS_STR}.wrench_history"
+#: the dataset's per-frame terminal flag (`vt-slac record` writes it): the frame's action ended the episode in a
+#: terminal state (success), not at the time limit
+TERMINATED = "next.terminated"
 
 
 @PreTrainedConfig.register_subclass("vt_slac")
@@ -57,23 +60,26 @@ class VTSlacConfig(PreTrainedConfig, SlacConfig):
         return cls(**{f.name: getattr(slac_config, f.name) for f in fields(SlacConfig)}, **policy_fields)
 
     # --- SLAC's S + 1 frame windows ----------------------------------------------------------------------------
+    # A sample at frame t is the window of frames t-S+1 .. t+1 and the S transitions between them: its last
+    # transition is frame t's own (action t, reward t, frame t's next.terminated). Frames before the episode's first
+    # are padding (LeRobot marks them `*_is_pad`; the policy zeroes them, as the actor's history pads an episode
+    # start); at an episode's last frame the frame after it is padding too, and the window is kept when the
+    # episode terminated there (its done flag ends the bootstrap, so the success reward is learned).
     @property
     def observation_delta_indices(self) -> list[int]:
-        return list(range(self.seq_len + 1))
+        return list(range(1 - self.seq_len, 2))
 
     @property
     def action_delta_indices(self) -> list[int]:
-        return list(range(self.seq_len))  # action t leads from frame t to frame t + 1
+        return list(range(1 - self.seq_len, 1))  # action t leads from frame t to frame t + 1
 
     @property
     def reward_delta_indices(self) -> list[int]:
-        return list(range(self.seq_len))
+        return list(range(1 - self.seq_len, 1))
 
     @property
     def drop_n_last_frames(self) -> int:
-        # lerobot-train's EpisodeAwareSampler skips window starts whose S + 1 frames would run past the episode end
-        # (LeRobot would pad them by repeating the last frame, which is not a real transition).
-        return self.seq_len
+        return 0  # every frame's transition is a window's last, the episode's last one included
 
     # --- features ----------------------------------------------------------------------------------------------
     @property

@@ -24,7 +24,7 @@ from lerobot.utils.constants import ACTION, REWARD
 from lerobot.utils.device_utils import resolve_safetensors_device
 from safetensors.torch import load_file
 
-from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig
+from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, TERMINATED, VTSlacConfig
 from vt_slac import constants as C
 from vt_slac.algorithm import SLAC, ObservationHistory, check_finite
 
@@ -186,13 +186,14 @@ class VTSlacPolicy(PreTrainedPolicy):
 
     # --- offline training (lerobot-train) -----------------------------------------------------------------------
     def core_batch(self, batch: dict[str, Tensor]) -> tuple[dict[str, Tensor], int]:
-        """A LeRobot batch of S + 1 frame windows -> the core's batch, without windows that cross an episode end.
+        """A LeRobot batch of S + 1 frame windows (``VTSlacConfig.observation_delta_indices``) -> the core's batch.
 
-        LeRobot pads a window that runs past its episode's last frame by repeating that frame (`<key>_is_pad`);
-        such windows are not real transitions and are dropped (lerobot-train's sampler never draws them, thanks to
-        `drop_n_last_frames`). `dones` are zero: LeRobot stores each frame's observation with the action taken from
-        it, so the observation after an episode's last action is never stored and a window of S + 1 stored frames
-        never contains the terminal transition.
+        Frames before an episode's first (LeRobot repeats the first frame and marks it ``<key>_is_pad``) become
+        all-zero frames with zero actions and rewards, exactly the padding of the actor's history and of the
+        online replay. A window whose last frame is padding ends the episode: with ``next.terminated`` its done
+        flag is 1 (the terminal step's reward is learned and nothing is bootstrapped from the padded frame); a
+        time-limit end is not a transition and the window is dropped. Every window is a demonstration
+        (``is_demo``: the actor's behaviour-cloning term applies).
         """
         s = self.config.seq_len
         images = batch[self.config.image_key]
@@ -201,28 +202,39 @@ class VTSlacPolicy(PreTrainedPolicy):
                 f"batch[{self.config.image_key!r}] has shape {tuple(images.shape)}, expected (B, seq_len + 1 = {s + 1}, "
                 f"3, H, W): train with the policy's observation_delta_indices (lerobot-train does)"
             )
+        b = images.shape[0]
         rewards = batch[REWARD]
         if rewards.ndim == 2:
             rewards = rewards[..., None]
-        valid = torch.ones(images.shape[0], dtype=torch.bool, device=images.device)
-        for key, value in batch.items():
-            if key.endswith("_is_pad") and isinstance(value, Tensor):
-                valid &= ~value.reshape(value.shape[0], -1).any(dim=1)
+        frame_pad = batch.get(f"{self.config.image_key}_is_pad", torch.zeros(b, s + 1, dtype=torch.bool))
+        frame_pad = frame_pad.to(images.device).bool()
+        before_start = frame_pad.clone()
+        before_start[:, -1] = False  # only the last frame can pad past the episode's end
+        real = (~before_start).float()
         core = {
-            C.IMAGES: to_uint8_images(images),
-            C.WRENCH: batch[OBS_WRENCH].float(),
-            C.WRENCH_HISTORY: batch[OBS_WRENCH_HISTORY].float(),
-            C.ACTIONS: batch[ACTION].float(),
-            C.REWARDS: rewards.float(),
+            C.IMAGES: to_uint8_images(images) * (~before_start).to(torch.uint8)[..., None, None, None],
+            C.WRENCH: batch[OBS_WRENCH].float() * real[..., None],
+            C.WRENCH_HISTORY: batch[OBS_WRENCH_HISTORY].float() * real[..., None, None],
+            # the transition into frame j + 1 is padding while frame j + 1 is
+            C.ACTIONS: batch[ACTION].float() * real[:, 1:, None],
+            C.REWARDS: rewards.float() * real[:, 1:, None],
         }
-        core[C.DONES] = torch.zeros_like(core[C.REWARDS])
+        terminated = batch.get(TERMINATED)
+        terminated = (torch.zeros(b, dtype=torch.bool, device=images.device) if terminated is None
+                      else terminated.reshape(b, -1)[:, -1].bool())
+        past_end = frame_pad[:, -1]
+        dones = torch.zeros_like(core[C.REWARDS])
+        dones[:, -1, 0] = (past_end & terminated).float()
+        core[C.DONES] = dones
+        core[C.IS_DEMO] = torch.ones(b, dtype=torch.bool, device=images.device)
+        valid = ~past_end | terminated
         n_valid = int(valid.sum())
         if n_valid < 2:
             raise ValueError(
-                f"only {n_valid} of {images.shape[0]} windows lie inside one episode; SLAC needs at least 2 "
-                f"(alignment negatives come from another window): use a larger --batch_size"
+                f"only {n_valid} of {b} windows are transitions (a window past a time-limit end is not); SLAC needs "
+                f"at least 2 (alignment negatives come from another window): use a larger --batch_size"
             )
-        if n_valid < images.shape[0]:
+        if n_valid < b:
             core = {k: v[valid] for k, v in core.items()}
         return core, n_valid
 

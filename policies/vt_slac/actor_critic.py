@@ -42,6 +42,15 @@ class Actor(nn.Module):
         log_prob = log_prob - (2 * (math.log(2) - pre_tanh - F.softplus(-2 * pre_tanh))).sum(-1, keepdim=True)
         return torch.tanh(pre_tanh), log_prob
 
+    def log_prob(self, features, actions, action: torch.Tensor) -> torch.Tensor:
+        """log pi(action | features, actions) (B, 1) of a given action in [-1, 1] (clipped to +-0.999, where tanh's
+        inverse is finite), e.g. a demonstrated one."""
+        mean, log_std = self(features, actions)
+        pre_tanh = torch.atanh(action.clamp(-0.999, 0.999))
+        noise = (pre_tanh - mean) / log_std.exp()
+        log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1, keepdim=True)
+        return log_prob - (2 * (math.log(2) - pre_tanh - F.softplus(-2 * pre_tanh))).sum(-1, keepdim=True)
+
     def act(self, features, actions) -> torch.Tensor:
         """The deterministic action tanh(mean)."""
         return torch.tanh(self(features, actions)[0])

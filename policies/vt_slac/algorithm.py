@@ -379,9 +379,10 @@ class SLAC(nn.Module):
         weight = self.bc_weight_now()
         if x["is_demo"] is not None and weight > 0 and bool(x["is_demo"].any()):
             demo = x["is_demo"]
-            # TD3+BC: squared error of the deterministic action to the demonstrated one, scaled by mean|Q| (at
-            # least 1, so that the term counts while the critics are still near 0)
-            bc = (self.actor.act(state[demo], previous[demo]) - x["acts"][demo, -1]).pow(2).sum(-1).mean()
+            # the demonstrated action's negative log-likelihood under the policy (it fits the mean and narrows the
+            # spread, so that exploring stays near the demonstrations), scaled as TD3+BC's term by mean|Q| (at
+            # least 1, so that it counts while the critics are still near 0)
+            bc = -self.actor.log_prob(state[demo], previous[demo], x["acts"][demo, -1]).mean()
             actor_loss = actor_loss + weight * q_pi.detach().abs().mean().clamp(min=1.0) * bc
         alpha_loss = -(self.log_alpha * (log_pi.detach() + self.target_entropy)).mean()
         return actor_loss, alpha_loss, log_pi, bc

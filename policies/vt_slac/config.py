@@ -88,8 +88,8 @@ class SlacConfig:
     # is drawn from the demonstrations and the rest from the online replay (half and half, as RLPD).
     demo_fraction: float = 0.5
     # Behaviour cloning on the demo windows of the actor-critic batch: the actor loss gains
-    # bc_weight * max(mean|Q|, 1) * ||tanh(mean action) - demo action||^2 (TD3+BC's term; mean|Q| makes the weight
-    # independent of the reward scale, 0.4 = TD3+BC's alpha of 2.5). The weight fades linearly to 0 over the first
+    # bc_weight * max(mean|Q|, 1) * (-log pi(demo action)) (TD3+BC's scaling: mean|Q| makes the weight independent
+    # of the reward scale, 0.4 = TD3+BC's alpha of 2.5). The weight fades linearly to 0 over the first
     # bc_fade_updates actor-critic updates (0: it never fades). No demos, no term.
     bc_weight: float = 0.4
     bc_fade_updates: int = 0

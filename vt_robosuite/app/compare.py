@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="cpu-quick", help=f"one of {', '.join(PRESETS)}")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="config override applied to every run (see vt-slac train --help)")
+    parser.add_argument("--demos", default="none",
+                        help="demonstrations for every run (vt-slac train --demos); default none: the encoders "
+                             "are compared on the paper's SLAC, whatever the preset's default")
     parser.add_argument("--out", type=Path, help="grid folder (default runs/compare-<time>/); rerun to continue")
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs in parallel (separate processes, threads split between them); 1 = sequential")
@@ -128,7 +131,7 @@ def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None
         shutil.rmtree(run_dir)
     overrides = [item for o in args.overrides for item in ("--set", o)]
     return base + ["--task", cell.task, "--encoder", cell.encoder, "--seed", str(cell.seed), "--preset",
-                   args.preset, "--out", str(run_dir)] + steps + overrides
+                   args.preset, "--demos", args.demos, "--out", str(run_dir)] + steps + overrides
 
 
 def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int, on_finished=None) -> list[Cell]:

@@ -71,8 +71,10 @@ def _cpu_quick(task: str) -> Schedule:
         time_budget_s=870.0,
         demos="expert:20" if task in _TASKS_WITH_EXPERTS else "none",
         # vtt: 16-px patches tile the 64-px image (4x4 = 16 image tokens; the paper's 14-px patches need 84 or 56)
+        # Imitation first: a behaviour-cloning weight 2.5x TD3+BC's and a low start temperature, so that the actor
+        # and its exploration stay with the demonstrations while the critics are still noisy
         slac_overrides={"model_batch_size": 8, "ac_batch_size": 32, "ac_windows_per_sequence": 4,
-                        "vtt_patch_size": 16},
+                        "bc_weight": 1.0, "initial_alpha": 0.1, "vtt_patch_size": 16},
     )
 
 
