@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vt_robosuite.app.trainer import mark_command_start
+
+    mark_command_start()  # the time budget counts from here (imports and env creation included)
     try:
         return _run(args)
     except UsageError as error:

@@ -505,8 +505,22 @@ def hardware(device: str) -> str:
     return text
 
 
+#: when the running `vt-slac train` command started (``mark_command_start``); None: the process start counts
+COMMAND_START: float | None = None
+
+
+def mark_command_start() -> None:
+    """Called by `vt-slac train` first thing: its time budget and wall clock count from here, so that a command run
+    inside a long-lived process (a test, a notebook) gets its whole budget."""
+    global COMMAND_START
+    COMMAND_START = time.time()
+
+
 def process_age_s() -> float:
-    """Seconds since this process started (imports and env creation included)."""
+    """Seconds since this `vt-slac train` command started (imports and env creation included), or since the
+    process started when no command marked its start."""
+    if COMMAND_START is not None:
+        return time.time() - COMMAND_START
     import psutil
 
     return time.time() - psutil.Process().create_time()
