@@ -4,8 +4,9 @@ policy by a wide margin on the same 50 paired goals.
 
 The expert heads straight for the goal (seen by the test in the env's state) and stays on it. Sizes as in
 ``test_learning_toy.py``. On an AMD EPYC (AVX2), seeds 0, 1 and 2 gave returns of 5.6, 4.9 and 7.5 against the
-random policy's -25.8, -23.1 and -22.1 (margins 31.4, 28.0 and 29.6; the expert scores 24.6), so the asserted
-MARGIN of 10 lies far below every seed; with 600 updates instead of 1200 the margins were 23.4 and 11.2 (seeds 0, 1).
+random policy's -25.8, -23.1 and -22.1 (margins 31.4, 28.0 and 29.6; the expert scores 24.6;
+`uv run python benchmarks/toy_learning_margin.py --offline-demos --seeds 0 1 2 --jobs 2`,
+results/toy_demos_margin.json), so the asserted MARGIN of 10 lies far below every seed.
 """
 
 import numpy as np
