@@ -23,9 +23,6 @@ class DemoSource:
     kind: str  # "none" | "expert"
     episodes: int = 0
 
-    def __str__(self) -> str:
-        return NONE if self.kind == NONE else f"{EXPERT_PREFIX}{self.episodes}"
-
 
 def parse_demos(spec: str, task: str) -> DemoSource:
     """``none`` or ``expert:N`` -> a DemoSource; a UsageError naming what is accepted otherwise (before any run
