@@ -247,7 +247,7 @@ def test_cpu_learn_schedule_keeps_the_whole_run_and_updates_every_step():
 
 @pytest.mark.parametrize("spec, message", [
     ("expert:0", "expert:N with N a positive number"), ("expert:many", "expert:N with N a positive number"),
-    ("dataset", "expected 'none' or 'expert:N'"), ("expert:5", "ToyReach-v0 has no scripted expert")])
+    ("dataset", "neither an existing local folder nor a Hub repo id"), ("expert:5", "ToyReach-v0 has no scripted expert")])
 def test_bad_demos_are_usage_errors_before_any_run_folder(spec, message, capsys, tmp_path):
     task = "ToyReach-v0" if spec == "expert:5" else "DoorOpen-v0"
     assert main(["train", "--task", task, "--demos", spec, "--out", str(tmp_path / "run")]) == 2

@@ -211,3 +211,49 @@ def test_state_dict_holds_each_parameter_once():
     assert all(k.split(".")[0] in {"encoder", "latent", "actor", "critic", "critic_target", "log_alpha", "num_updates"}
                for k in keys)
     assert len(keys) == len(list(slac.parameters())) + 1  # + the num_updates buffer
+
+
+# another valid value of every SlacConfig field, on top of tiny_config (ac batch sampled on its own, so that the
+# batch sizes are free)
+OTHER_VALUES = {
+    "encoder": "concat", "image_size": 48, "seq_len": 3, "feature_dim": 24, "z1_dim": 6, "z2_dim": 12,
+    "latent_hidden_dim": 24, "decoder_std": 0.5, "decoder_channels": (8, 8, 4), "kl_weight": 0.5,
+    "alignment_loss_weight": 0.5, "contact_loss_weight": 0.5, "contact_threshold": 5.0, "force_normalization": 10.0,
+    "alignment_negatives": 2, "conv_channels": (4, 8, 8), "image_feature_dim": 24, "lstm_hidden_dim": 6,
+    "tactile_feature_dim": 6, "vtt_patch_size": 16, "vtt_width": 16, "vtt_depth": 1, "vtt_heads": 2,
+    "vtt_mlp_ratio": 2.0, "ac_hidden_dim": 24, "gamma": 0.9, "tau": 0.01, "target_entropy": -1.0,
+    "initial_alpha": 0.5, "critic_grad_to_encoder": True, "model_batch_size": 6, "ac_batch_size": 12,
+    "lr_model": 1e-3, "lr_actor": 1e-3, "lr_critic": 1e-3, "lr_alpha": 1e-3, "ac_windows_per_sequence": 4,
+    "ac_windows_from_model_batch": True, "demo_fraction": 0.25, "bc_weight": 1.0, "bc_fade_updates": 10,
+}
+# model fields that change what the networks compute but not their weights' shapes: input and output scales, the
+# contact label, VTT's split of a token into heads
+SAME_SHAPE_MODEL_FIELDS = {"decoder_std", "contact_threshold", "force_normalization", "vtt_heads"}
+
+
+def _shapes(config) -> dict:
+    torch.manual_seed(0)
+    return {k: tuple(v.shape) for k, v in SLAC(config, A, K).state_dict().items()}
+
+
+def test_model_fields_are_exactly_the_fields_a_trained_policy_fixes():
+    """Changing a MODEL_FIELDS entry changes the weights' shapes for some encoder (but SAME_SHAPE_MODEL_FIELDS);
+    changing any other field never does, so a policy's weights load into a run that shares its model
+    fields, whatever the run's training settings."""
+    from dataclasses import fields
+
+    from vt_slac.config import MODEL_FIELDS, SlacConfig
+
+    assert set(OTHER_VALUES) == {f.name for f in fields(SlacConfig)}
+    base = {"ac_windows_from_model_batch": False, "ac_windows_per_sequence": 1}
+    for name, value in OTHER_VALUES.items():
+        changed = {}
+        for encoder in ("fusion", "vtt", "poe", "concat"):
+            before = tiny_config(**base, encoder=encoder)
+            extra = {"ac_windows_per_sequence": 2, "ac_batch_size": 8} if name == "ac_windows_from_model_batch" else {}
+            after = tiny_config(**{**base, "encoder": encoder, **extra, name: value})
+            changed[encoder] = _shapes(before) != _shapes(after)
+        if name in MODEL_FIELDS and name not in SAME_SHAPE_MODEL_FIELDS:
+            assert any(changed.values()), f"{name} is a model field but changes no weight"
+        else:
+            assert not any(changed.values()), f"{name} changes the weights of {changed}"

@@ -8,6 +8,14 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 ENCODER_NAMES = ("fusion", "vtt", "poe", "concat", "fusion_seed")
+# The fields that define the networks and what they compute from an observation: a trained policy fixes them
+# (its weights only fit these values). The others say how it trains.
+MODEL_FIELDS = (
+    "encoder", "image_size", "seq_len", "feature_dim", "z1_dim", "z2_dim", "latent_hidden_dim", "decoder_std",
+    "decoder_channels", "contact_threshold", "force_normalization", "conv_channels", "image_feature_dim",
+    "lstm_hidden_dim", "tactile_feature_dim", "vtt_patch_size", "vtt_width", "vtt_depth", "vtt_heads",
+    "vtt_mlp_ratio", "ac_hidden_dim",
+)
 
 
 @dataclass
@@ -189,4 +197,4 @@ class SlacConfig:
         return cls(**values)
 
 
-__all__ = ["ENCODER_NAMES", "SlacConfig"]
+__all__ = ["ENCODER_NAMES", "MODEL_FIELDS", "SlacConfig"]

@@ -2,31 +2,37 @@
 
 ``--demos expert:N`` rolls out the task's scripted expert for N episodes (Gaussian action noise of
 ``Schedule.demo_noise``, so the data also shows recoveries), in the evaluation condition (closed door) but on
-seeds of their own. ``--demos none`` trains SLAC as the paper does, from its own experience only. The episodes go
-into a ``SequenceReplay`` of their own, sized to hold all of them, so nothing evicts them; SLAC draws
-``SlacConfig.demo_fraction`` of every batch from it (``SLAC.sample``).
+seeds of their own. ``--demos PATH_OR_REPO_ID`` reads the episodes of a LeRobotDataset that `vt-slac record` wrote
+(a local folder, or a Hub dataset repo, downloaded). ``--demos none`` trains SLAC as the paper does, from its own
+experience only. The episodes go into a ``SequenceReplay`` of their own, sized to hold all of them, so nothing
+evicts them; SLAC draws ``SlacConfig.demo_fraction`` of every batch from it (``SLAC.sample``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
 
 from vt_robosuite.app.tasks import UsageError, make_env
 
 NONE = "none"
 EXPERT_PREFIX = "expert:"
+DATASET = "dataset"
 DEMO_SEED_OFFSET = 2_000_000  # demo episodes use seeds apart from training (seed) and evaluation (eval_seed)
 
 
 @dataclass(frozen=True)
 class DemoSource:
-    kind: str  # "none" | "expert"
-    episodes: int = 0
+    kind: str  # "none" | "expert" | "dataset"
+    episodes: int = 0  # expert: how many
+    dataset: str | None = None  # dataset: a local folder or a Hub repo id
 
 
 def parse_demos(spec: str, task: str) -> DemoSource:
-    """``none`` or ``expert:N`` -> a DemoSource; a UsageError naming what is accepted otherwise (before any run
-    folder is made)."""
+    """``none``, ``expert:N`` or a dataset's folder / Hub id -> a DemoSource, by spelling alone (no file is read:
+    ``check_dataset`` opens a dataset). A UsageError names what is accepted (before any run folder is made)."""
     text = str(spec).strip()
     if text.lower() == NONE:
         return DemoSource(NONE)
@@ -39,7 +45,9 @@ def parse_demos(spec: str, task: str) -> DemoSource:
         if task not in TASK_IDS:  # every robosuite task has a scripted expert (envs/experts.py)
             raise UsageError(f"--demos {spec}: task {task} has no scripted expert; use --demos none")
         return DemoSource("expert", int(count))
-    raise UsageError(f"--demos {spec}: expected 'none' or 'expert:N' (N scripted-expert episodes)")
+    if not text:
+        raise UsageError("--demos: expected 'none', 'expert:N' or a recorded dataset's folder or Hub id")
+    return DemoSource(DATASET, dataset=text)
 
 
 @dataclass
@@ -76,4 +84,93 @@ def collect_expert_demos(task: str, episodes: int, noise: float, seed: int, came
             recorded.append(episode)
     finally:
         env.close()
+    return recorded
+
+
+# --- recorded datasets (`vt-slac record`) ----------------------------------------------------------------------------
+
+
+def resolve_dataset(spec: str) -> Path:
+    """The folder of the dataset ``spec`` names: a local folder as it is, a Hub dataset repo USER/NAME downloaded
+    into the Hub cache. A UsageError (or the Hub's advice, a HubError) when there is neither."""
+    from vt_robosuite.app.hub import resolve_pretrained_path
+
+    try:
+        return resolve_pretrained_path(spec, repo_type="dataset")
+    except FileNotFoundError as error:
+        raise UsageError(f"--demos {spec}: {error} (a dataset recorded with `vt-slac record`)") from None
+
+
+def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
+    """Whether the dataset at ``root`` can seed a run of ``task`` at ``camera_size`` px: a LeRobotDataset of this
+    task (its instruction), with episodes, the camera at the run's size and the task's wrench history and
+    actions. Returns its number of episodes; a UsageError saying what differs otherwise."""
+    from vt_robosuite.app.hub import dataset_tasks, read_dataset_info
+    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+    from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY, TASK_SHAPES
+
+    try:
+        info = read_dataset_info(root)
+    except FileNotFoundError as error:
+        raise UsageError(f"--demos {spec}: {error}") from None
+    features = info.get("features") or {}
+    episodes = int(info.get("total_episodes") or 0)
+    if episodes < 1:
+        raise UsageError(f"--demos {spec}: the dataset at {root} holds no episodes")
+    wanted = TASK_DESCRIPTIONS[task]
+    tasks = dataset_tasks(root)
+    if wanted not in tasks:
+        raise UsageError(f"--demos {spec}: the dataset's task is {tasks or 'not recorded'}, this run's {task} is "
+                         f"{wanted!r}; record demonstrations of {task} (vt-slac record --task {task})")
+    _, history_len, action_dim = TASK_SHAPES[task]
+    required = {IMAGE_KEY: [camera_size, camera_size, 3], OBS_WRENCH: [6], OBS_WRENCH_HISTORY: [history_len, 6],
+                "action": [action_dim], "next.reward": [1], "next.terminated": [1]}
+    for key, shape in required.items():
+        if key not in features:
+            raise UsageError(f"--demos {spec}: the dataset has no {key!r}; it was not written by `vt-slac record` "
+                             f"(features: {', '.join(features)})")
+        found = list(features[key].get("shape") or [])
+        if found != shape:
+            if key == IMAGE_KEY:
+                raise UsageError(f"--demos {spec}: the dataset's images are {found[0]}x{found[1]} px, this run's "
+                                 f"camera is {camera_size}x{camera_size}; record with --camera-size {camera_size} "
+                                 f"or train with --set camera_size={found[0]}")
+            raise UsageError(f"--demos {spec}: the dataset's {key!r} has shape {found}, {task} has {shape}")
+    return episodes
+
+
+def load_dataset_demos(root: Path) -> list[DemoEpisode]:
+    """The episodes of a checked dataset (``check_dataset``) as transitions. A frame holds the observation its
+    action was taken from, so a step's next observation is the next frame's. The last step of an episode has none:
+    a terminal one keeps its reward and done flag with its own frame repeated (nothing bootstraps from it, as
+    LeRobot pads it for lerobot-train); a time-limit end has no next state to learn from and is left out."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY
+
+    dataset = LeRobotDataset(f"local/{Path(root).name}", root=root, video_backend="pyav")
+    columns = dataset.hf_dataset.with_format(None)
+    index, terminated = np.asarray(columns["episode_index"]), np.asarray(columns["next.terminated"]).reshape(-1)
+    actions = np.asarray(columns["action"], dtype=np.float32)
+    rewards = np.asarray(columns["next.reward"], dtype=np.float32).reshape(-1)
+    successes = np.asarray(columns["next.success"]).reshape(-1) if "next.success" in columns.column_names else None
+
+    def observation(i: int) -> dict:
+        frame = dataset[int(i)]
+        pixels = (frame[IMAGE_KEY].permute(1, 2, 0).numpy() * 255.0).round().clip(0, 255).astype(np.uint8)
+        return {"pixels": pixels, "wrench": frame[OBS_WRENCH].numpy(),
+                "wrench_history": frame[OBS_WRENCH_HISTORY].numpy()}
+
+    recorded = []
+    for episode in np.unique(index):
+        rows = np.flatnonzero(index == episode)
+        kept = rows if terminated[rows[-1]] else rows[:-1]  # a time-limit end's last step is left out
+        if len(kept) == 0:
+            continue
+        frames = [observation(i) for i in rows[: len(kept) + 1]]
+        frames.append(frames[-1])  # a terminal step's next frame: its own, repeated
+        demo = DemoEpisode(frames[0], [], bool(successes is not None and successes[rows].any()))
+        for k, i in enumerate(kept):
+            demo.steps.append((actions[i], float(rewards[i]), bool(terminated[i]), frames[k + 1], k == len(kept) - 1))
+        recorded.append(demo)
     return recorded

@@ -766,7 +766,7 @@ def read_dataset_info(root: Path) -> dict:
     return info
 
 
-def _dataset_tasks(root: Path) -> list[str]:
+def dataset_tasks(root: Path) -> list[str]:
     """The task strings of a LeRobotDataset folder (`meta/tasks.parquet`), in index order; [] if unreadable."""
     try:
         import pandas as pd
@@ -793,7 +793,7 @@ def render_dataset_card(root: Path, repo_id: str, *, license: str = DEFAULT_LICE
         tags=list(dict.fromkeys([*CARD_TAGS, "LeRobot", "vt_robosuite", *([task] if task else []), *tags])),
         configs=[{"config_name": "default", "data_files": "data/*/*.parquet"}],
     )
-    instruction = next(iter(_dataset_tasks(root)), None)
+    instruction = next(iter(dataset_tasks(root)), None)
     context = dict(
         repo_id=repo_id,
         task=_or_not_reported(task),

@@ -27,12 +27,13 @@ class Schedule:
     replay_capacity: int = 100_000
     camera_size: int = 84
     video: bool = True
-    # Wall-clock guard (seconds since the process started, None = off): when the remaining budget would not cover
+    # Wall-clock guard (seconds since the train command started, None = off): when the remaining budget would not cover
     # the final evaluation, video and checkpoint any more, learning stops early and the run ends normally
     # (summary.json says so). cpu-quick uses it so the README's job ends in time even on a busy machine.
     time_budget_s: float | None = None
-    # Demonstrations (app/demos.py): "none" (the paper's SLAC) or "expert:N", N scripted-expert episodes with
-    # Gaussian action noise of std demo_noise, collected before the random steps into a replay of their own
+    # Demonstrations (app/demos.py), loaded into a replay of their own before the random steps: "none" (the
+    # paper's SLAC), "expert:N" (N scripted-expert episodes with Gaussian action noise of std demo_noise) or a
+    # dataset recorded by `vt-slac record` (its folder or Hub id)
     demos: str = "none"
     demo_noise: float = 0.1
     slac_overrides: dict = field(default_factory=dict)

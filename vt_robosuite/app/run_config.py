@@ -30,6 +30,7 @@ class RunConfig:
     slac: dict[str, Any]  # every SlacConfig field, resolved
     wandb: bool = False
     format_version: int = FORMAT_VERSION
+    init: str | None = None  # the pretrained policy (folder or Hub id) the run started from (`--init`)
 
     def slac_config(self):
         from vt_slac.config import SlacConfig
@@ -71,7 +72,10 @@ def build_run_config(
     steps: int | None = None,
     overrides: list[str] = (),
     wandb: bool = False,
+    init: tuple[str, dict] | None = None,
 ) -> RunConfig:
+    """``init``: (the `--init` source, its policy's SlacConfig as a dict): the run takes the policy's model fields
+    (``vt_slac.config.MODEL_FIELDS``: its encoder, sizes, image size), which the flags may only repeat."""
     task = resolve_task(task)
     encoder = resolve_encoder(encoder)
     schedule = make_schedule(preset, task)
@@ -84,6 +88,9 @@ def build_run_config(
         slac["encoder"] = encoder
     config = RunConfig(task, encoder, int(seed), preset, device, schedule, slac, wandb)
     user_set_image = apply_overrides(config, overrides)
+    if init is not None:
+        _take_model_fields(config, *init, overrides)
+        user_set_image = True
     if steps is not None:
         config.schedule.total_env_steps = steps
     image_field = _image_field(config.slac)
@@ -94,6 +101,28 @@ def build_run_config(
             config.slac[image_field] = config.schedule.camera_size
     validate(config)
     return config
+
+
+def _take_model_fields(config: RunConfig, source: str, policy: dict, overrides: list[str]) -> None:
+    from vt_slac.config import MODEL_FIELDS
+
+    given = {item.partition("=")[0].strip().rpartition(".")[2] for item in overrides or ()}
+    def same(a, b) -> bool:  # tuples and lists alike (a config read back from JSON holds lists)
+        return json.dumps(a) == json.dumps(b)
+
+    conflicts = [f"--set {name}={config.slac[name]!r}" for name in MODEL_FIELDS
+                 if name in given and not same(config.slac[name], policy[name])]
+    if "camera_size" in given and config.schedule.camera_size != policy["image_size"]:
+        conflicts.append(f"--set camera_size={config.schedule.camera_size}")
+    if config.encoder != policy["encoder"]:
+        conflicts.append(f"--encoder {config.encoder}")
+    if conflicts:
+        shown = ", ".join(f"{name}={policy[name]!r}" for name in MODEL_FIELDS)
+        raise UsageError(f"--init {source}: {'; '.join(conflicts)} differ from the policy, whose weights fix its "
+                         f"model ({shown}); leave them out")
+    for name in MODEL_FIELDS:
+        config.slac[name] = policy[name]
+    config.init = source
 
 
 def validate(config: RunConfig) -> None:

@@ -27,8 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override a schedule or SlacConfig field, e.g. --set eval_episodes=20 "
                              "--set slac.ac_batch_size=64 (repeatable)")
     parser.add_argument("--demos", metavar="SOURCE",
-                        help="demonstrations mixed into every batch: expert:N (N scripted-expert episodes) or none "
-                             "(the paper's SLAC); default: the preset's (cpu-quick: expert:20, others: none)")
+                        help="demonstrations mixed into every batch: expert:N (N scripted-expert episodes), a dataset "
+                             "recorded with `vt-slac record` (its folder or Hub id USER/NAME) or none (the paper's "
+                             "SLAC); default: the preset's (cpu-quick: expert:20, others: none)")
+    parser.add_argument("--init", metavar="POLICY",
+                        help="start from a pretrained vt_slac policy (a folder with config.json + model.safetensors, "
+                             "e.g. from lerobot-train, or a Hub id USER/NAME): its weights, and its model fields "
+                             "(encoder, sizes, image size); training settings stay the run's")
     parser.add_argument("--wandb", action="store_true", help="also log to Weights & Biases (if installed)")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: the idle cores, by load average; oversubscribed OpenMP "
                         "threads slow updates down by an order of magnitude)")
@@ -46,10 +51,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except Exception as error:
         from vt_robosuite.app.checkpoint import CheckpointError
+        from vt_robosuite.app.hub import HubError
 
         if isinstance(error, CheckpointError):
             print(f"vt-slac train: error: {error}", file=sys.stderr)
             return 2
+        if isinstance(error, HubError):  # a --demos or --init repo the Hub cannot give: its advice, exit 1
+            print(f"vt-slac train: {error}", file=sys.stderr)
+            return 1
         raise
 
 
@@ -66,6 +75,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.threads is not None and args.threads < 1:
         raise UsageError(f"--threads must be >= 1, got {args.threads}")
     torch.set_num_threads(args.threads or auto_threads())
+    if args.resume is not None and args.init is not None:
+        raise UsageError("--init starts a new run from a policy; --resume continues a run from its checkpoint: "
+                         "use one of them")
     if args.resume is not None:
         # Checked read-only first (a refusal writes nothing), then again under the run folder's lock: another
         # process may have moved the run on in between.
@@ -79,13 +91,19 @@ def _run(args: argparse.Namespace) -> int:
             print(f"resuming {run_dir} from {checkpoint.name} at {trainer.counters.env_steps} env steps")
             return trainer.train()
 
+    init = _load_init(args.init) if args.init is not None else None
+    encoder = args.encoder or (init.config.encoder if init is not None else DEFAULTS["encoder"])
     config = build_run_config(
-        args.task or DEFAULTS["task"], args.encoder or DEFAULTS["encoder"],
+        args.task or DEFAULTS["task"], encoder,
         DEFAULTS["seed"] if args.seed is None else args.seed, args.preset or DEFAULTS["preset"],
         args.device or "cpu", args.steps, args.overrides, args.wandb,
+        init=None if init is None else (args.init, init.config.to_dict()),
     )
     _check_device(config.device)
     _check_wandb(config.wandb)
+    _check_demo_dataset(config)
+    if init is not None:
+        _check_init_fits(args.init, init, config.task)
     run_dir = args.out or default_run_dir(config)
     if (run_dir / "run.json").exists():
         raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
@@ -97,7 +115,9 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as error:
             raise UsageError(f"--out {run_dir}: cannot write the run folder: {ckpt.describe_os_error(error)}") from None
         print(f"run folder: {run_dir}")
-        return Trainer(config, run_dir, progress=not args.no_progress).train()
+        if init is not None:
+            print(f"starting from {args.init} ({init.config.encoder}, {int(init.num_updates)} updates)")
+        return Trainer(config, run_dir, init=init, progress=not args.no_progress).train()
 
 
 def _resume_target(args: argparse.Namespace, quiet: bool):
@@ -133,6 +153,38 @@ def auto_threads() -> int:
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(cores, round(cores - os.getloadavg()[0])))
+
+
+def _load_init(source: str):
+    """The SLAC module of the `--init` policy: a local folder, or a Hub model repo (downloaded)."""
+    from vt_robosuite.app.hub import resolve_pretrained_path
+    from vt_robosuite.app.policy_io import load_pretrained_policy
+
+    try:
+        path = resolve_pretrained_path(source)
+    except FileNotFoundError as error:
+        raise UsageError(f"--init {source}: {error}") from None
+    return load_pretrained_policy(path)  # a CheckpointError (exit 2) names what is wrong with the folder
+
+
+def _check_init_fits(source: str, policy, task: str) -> None:
+    from vt_robosuite.lerobot_env import TASK_SHAPES
+
+    _, history_len, action_dim = TASK_SHAPES[task]
+    if (policy.action_dim, policy.wrench_history_len) != (action_dim, history_len):
+        raise UsageError(f"--init {source}: the policy acts in {policy.action_dim} dimensions from "
+                         f"{policy.wrench_history_len} wrench samples per step; {task} has {action_dim} and "
+                         f"{history_len}")
+
+
+def _check_demo_dataset(config) -> None:
+    """Before the run folder exists: a `--demos` dataset is found (downloaded from the Hub if need be) and fits
+    the run (task, image size, shapes)."""
+    from vt_robosuite.app.demos import DATASET, check_dataset, parse_demos, resolve_dataset
+
+    source = parse_demos(config.schedule.demos, config.task)
+    if source.kind == DATASET:
+        check_dataset(resolve_dataset(source.dataset), source.dataset, config.task, config.schedule.camera_size)
 
 
 def _check_wandb(wanted: bool) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app import rollout
-from vt_robosuite.app.demos import collect_expert_demos, parse_demos
+from vt_robosuite.app.demos import collect_expert_demos, load_dataset_demos, parse_demos, resolve_dataset
 from vt_robosuite.app.metrics import RunLogger, read_csv
 from vt_robosuite.app.run_config import RunConfig
 from vt_robosuite.app.tasks import make_env
@@ -45,7 +45,9 @@ def eval_seed(config: RunConfig) -> int:
 
 class Trainer:
     def __init__(self, config: RunConfig, run_dir: Path, resume: ckpt.LoadedCheckpoint | None = None,
-                 progress: bool = True):
+                 progress: bool = True, init=None):
+        """``init``: a SLAC module whose weights the new run starts from (`--init`); its model fields are the
+        config's (``build_run_config(init=...)``)."""
         import torch
 
         self.config, self.run_dir, self.progress = config, Path(run_dir), progress
@@ -67,6 +69,8 @@ class Trainer:
             from vt_robosuite.app.policy_io import build_slac
 
             self.slac = build_slac(config.slac_config(), action_dim, history_len, self.device)
+            if init is not None:
+                self._start_from(init)
         else:
             self.slac = resume.slac.to(self.device)
             self._check_matches(resume, action_dim, history_len)
@@ -101,6 +105,11 @@ class Trainer:
         random.seed(seed)
         np.random.seed(seed)
         torch.manual_seed(seed)
+
+    def _start_from(self, policy) -> None:
+        """The weights of ``policy`` (encoder, latent model, actor, critics, temperature, update count); fresh
+        optimizers. `vt-slac train` has checked that the policy fits the task."""
+        self.slac.load_state_dict(policy.state_dict())
 
     def _check_matches(self, resume: ckpt.LoadedCheckpoint, action_dim: int, history_len: int) -> None:
         stored = resume.slac.config
@@ -253,9 +262,15 @@ class Trainer:
 
     def _collect_demos(self) -> None:
         source, s = self.demo_source, self.schedule
-        self._bar.set_description("expert demos")
-        episodes = collect_expert_demos(self.config.task, source.episodes, s.demo_noise, self.config.seed,
-                                        s.camera_size)
+        if source.kind == "expert":
+            self._bar.set_description("expert demos")
+            episodes = collect_expert_demos(self.config.task, source.episodes, s.demo_noise, self.config.seed,
+                                            s.camera_size)
+            origin = f"expert episodes, action noise {s.demo_noise}"
+        else:
+            self._bar.set_description("reading demos")
+            episodes = load_dataset_demos(resolve_dataset(source.dataset))
+            origin = f"episodes of {source.dataset}"
         capacity = sum(len(e.steps) + 1 for e in episodes) + len(episodes) * self.slac.config.replay_start_padding
         self.demos = self._demo_replay(capacity)
         for episode in episodes:
@@ -264,8 +279,8 @@ class Trainer:
         steps = sum(len(e.steps) for e in episodes)
         self.logger.scalars("demos", {"episodes": len(episodes), "success_rate": successes / len(episodes),
                                       "steps": steps}, 0)
-        self._print(f"demonstrations: {len(episodes)} expert episodes ({steps} steps, success {successes}/"
-                    f"{len(episodes)}, action noise {s.demo_noise})")
+        self._print(f"demonstrations: {len(episodes)} {origin} ({steps} steps, success {successes}/"
+                    f"{len(episodes)})")
 
     def _start_episode(self):
         # The very first reset seeds the env; later ones continue its RNG (restored on resume).

@@ -55,7 +55,12 @@ class _Expert:
 
 
 class DoorOpenExpert(_Expert):
-    """Beside the handle's slot (hinge side) -> sideways into the slot -> pull along the door's arc."""
+    """Beside the handle's slot (hinge side) -> sideways into the slot -> pull along the door's arc.
+
+    A phase acts from the step that enters it: pausing for a step at a phase change gives a policy that imitates
+    the expert a state (hooked, door still closed) with two demonstrated actions, and its average, a pull too weak
+    to overcome the hinge friction, is a fixed point where a deterministic policy stalls.
+    """
 
     def _act(self, obs):
         from vt_robosuite.envs.door_open import FLANGE_Y, HOOK_LOCAL, LIP_WIDTH
@@ -64,16 +69,16 @@ class DoorOpenExpert(_Expert):
         eef, angle = task.eef_pos, task.door_angle
         entry = task.door_point((HOOK_LOCAL[0], FLANGE_Y - LIP_WIDTH - 0.03, HOOK_LOCAL[2]))
         hook = task.hook_pos
-        if self.phase == 0:  # in line with the slot, beside it
-            if np.linalg.norm(eef - entry) < 0.01:
-                self._set_phase(1)
+        if self.phase == 0 and np.linalg.norm(eef - entry) < 0.01:  # in line with the slot, beside it
+            self._set_phase(1)
+        if self.phase == 1 and np.linalg.norm(eef - hook) < 0.01:  # in the slot
+            self._set_phase(2)
+        if self.phase == 2 and np.linalg.norm(eef - hook) > 0.03:  # lost the handle
+            self._set_phase(0)
+        if self.phase == 0:
             return self.toward(entry)
         if self.phase == 1:  # sideways into the slot
-            if np.linalg.norm(eef - hook) < 0.01:
-                self._set_phase(2)
             return self.toward(hook)
-        if np.linalg.norm(eef - hook) > 0.03:  # lost the handle
-            self._set_phase(0)
         return self.toward(task.door_point(HOOK_LOCAL, angle + 0.25), max_speed=0.7)
 
 
