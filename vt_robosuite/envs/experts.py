@@ -57,9 +57,11 @@ class _Expert:
 class DoorOpenExpert(_Expert):
     """Beside the handle's slot (hinge side) -> sideways into the slot -> pull along the door's arc.
 
-    A phase acts from the step that enters it: pausing for a step at a phase change gives a policy that imitates
-    the expert a state (hooked, door still closed) with two demonstrated actions, and its average, a pull too weak
-    to overcome the hinge friction, is a fixed point where a deterministic policy stalls.
+    The phases are decided in the horizontal plane: the handle is as tall as the door, so a hand anywhere in the
+    workspace's height band hooks it once it is in the slot. A phase acts from the step that enters it. (A
+    policy that imitates an expert which pauses at a phase change, or which keeps aiming at one height of the
+    slot, meets states where the demonstrations disagree or stop; their average, a pull too weak for the hinge's
+    friction, is a fixed point where a deterministic policy stalls.)
     """
 
     def _act(self, obs):
@@ -69,11 +71,15 @@ class DoorOpenExpert(_Expert):
         eef, angle = task.eef_pos, task.door_angle
         entry = task.door_point((HOOK_LOCAL[0], FLANGE_Y - LIP_WIDTH - 0.03, HOOK_LOCAL[2]))
         hook = task.hook_pos
-        if self.phase == 0 and np.linalg.norm(eef - entry) < 0.01:  # in line with the slot, beside it
+
+        def apart(point) -> float:
+            return float(np.linalg.norm((eef - point)[:2]))
+
+        if self.phase == 0 and apart(entry) < 0.01:  # in line with the slot, beside it
             self._set_phase(1)
-        if self.phase == 1 and np.linalg.norm(eef - hook) < 0.01:  # in the slot
+        if self.phase == 1 and apart(hook) < 0.01:  # in the slot, against the flange
             self._set_phase(2)
-        if self.phase == 2 and np.linalg.norm(eef - hook) > 0.03:  # lost the handle
+        if self.phase == 2 and apart(hook) > 0.03:  # lost the handle
             self._set_phase(0)
         if self.phase == 0:
             return self.toward(entry)
