@@ -27,7 +27,7 @@ RECORD = ["record", "--task", "DoorOpen-v0", "--episodes", "1", "--episode-lengt
 
 
 def test_repo_ids_are_checked_by_huggingface_hubs_rules_plus_a_namespace():
-    from vt_robosuite.app.hub import check_repo_id
+    from vt_robosuite.app.repo_ids import check_repo_id
 
     assert check_repo_id("alice/vt-slac_door.v2") == "alice/vt-slac_door.v2"
     for bad in BAD_REPO_IDS:

@@ -181,7 +181,7 @@ def test_disk_full_while_saving_keeps_the_previous_checkpoint(tmp_path, fake_pol
 
 
 def test_run_curve_and_comparison_figures(tmp_path):
-    from vt_robosuite.app.compare import markdown_table, steps_to
+    from vt_robosuite.app.compare import steps_to
     from vt_robosuite.app.plots import align_seeds, plot_comparison, plot_run_curve
 
     rows = [{"env_steps": s, "eval_success_rate": v, "eval_return_mean": 10 * v, "eval_return_std": 1.0}

@@ -19,7 +19,7 @@ from vt_robosuite.envs.registration import CONTROL_FREQ
 
 TASK = "DoorOpen-v0"
 EPISODES = 2
-EPISODE_LENGTH = 10  # evaluation episodes (the expert's recorded episodes run to success, ~40 steps)
+EPISODE_LENGTH = 10  # evaluation episodes (the expert's recorded episodes run to success, in ~5 steps)
 # --policy.<field> flags: SlacConfig fields, small enough for a CPU test
 TINY_POLICY_FLAGS = [
     "--policy.seq_len=2", "--policy.feature_dim=16", "--policy.z1_dim=4", "--policy.z2_dim=8",
@@ -193,6 +193,30 @@ def test_a_lerobot_train_checkpoint_runs_in_vt_slac_eval(trained, workdir, capsy
     assert main(["eval", f"--policy.path={folder}", "--task", TASK, "--episodes", "1", "--json", str(summary)]) == 0
     result = json.loads(summary.read_text())
     assert result["episodes"] == 1 and 0.0 <= result["success_rate"] <= 1.0
+
+
+def test_a_lerobot_train_checkpoint_is_fine_tuned_online_with_init(trained, workdir, expert_dataset):
+    """Offline then online: `vt-slac train --init` starts from lerobot-train's checkpoint (its model fields, its
+    weights) with the recorded demonstrations, and its first update moves the weights it started from."""
+    import torch
+
+    from vt_robosuite.app import checkpoint as ckpt
+    from vt_robosuite.app.cli import main
+    from vt_robosuite.app.policy_io import load_pretrained_policy
+
+    out, _ = trained
+    folder = out / "checkpoints" / "last" / "pretrained_model"
+    run_dir = workdir / "fine_tune"
+    flags = ["initial_random_steps=10", "pretrain_model_updates=0", "model_batch_size=4", "ac_batch_size=8",
+             "ac_windows_per_sequence=2", "eval_every_episodes=50", "eval_episodes=1", "baseline_episodes=1",
+             "checkpoint_every_steps=1000", "replay_capacity=200", "video=false", "update_every=1"]
+    assert main(["train", "--task", TASK, "--init", str(folder), "--demos", str(expert_dataset), "--steps", "14",
+                 "--no-progress", "--threads", "1", "--out", str(run_dir),
+                 *[arg for item in flags for arg in ("--set", item)]]) == 0
+    start, end = load_pretrained_policy(folder), ckpt.load_checkpoint(run_dir).slac
+    assert end.config.seq_len == start.config.seq_len == 2 and end.config.z2_dim == 8
+    assert int(end.num_updates) == int(start.num_updates) + 4  # 4 update rounds after the 10 random steps
+    assert not torch.equal(end.actor.net[0].weight, start.actor.net[0].weight)
 
 
 # LeRobot's ACT, small: it reads observation.state (with the wrench) and the camera; no download (no ImageNet weights)

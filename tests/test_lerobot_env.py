@@ -11,7 +11,6 @@ import pytest
 import torch
 
 import lerobot_env_vt_robosuite  # noqa: F401  (what LeRobot's plugin loader imports: registers the env type)
-from lerobot.configs import FeatureType
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.envs.utils import preprocess_observation

@@ -52,10 +52,10 @@ def test_the_wheel_carries_the_card_templates_and_renders_them_installed(wheels,
     wheel.extractall(installed)  # a pure-Python wheel unpacked is its installed layout
     code = (
         "import json, sys\n"
-        "from vt_robosuite.app import hub\n"
-        "card = hub.render_model_card(hub.ModelCardFacts(task='DoorOpen-v0', encoder='fusion'), 'alice/x')\n"
-        "print(json.dumps({'hub': hub.__file__, 'model': 'alice/x' in card.text and 'lerobot-eval' in card.text,\n"
-        "                  'dataset_template': 'visualize_dataset' in hub.DATASET_CARD_TEMPLATE.read_text()}))\n"
+        "from vt_robosuite.app import cards\n"
+        "card = cards.render_model_card(cards.ModelCardFacts(task='DoorOpen-v0', encoder='fusion'), 'alice/x')\n"
+        "print(json.dumps({'cards': cards.__file__, 'model': 'alice/x' in card.text and 'lerobot-eval' in card.text,\n"
+        "                  'dataset_template': 'visualize_dataset' in cards.DATASET_CARD_TEMPLATE.read_text()}))\n"
     )
     # the unpacked wheel first on the path, ahead of this checkout's editable install
     env = {**os.environ, "PYTHONPATH": str(installed)}
@@ -63,7 +63,7 @@ def test_the_wheel_carries_the_card_templates_and_renders_them_installed(wheels,
                             timeout=120)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout.strip().splitlines()[-1])
-    assert Path(report["hub"]).is_relative_to(installed), report["hub"]
+    assert Path(report["cards"]).is_relative_to(installed), report["cards"]
     assert report["model"] and report["dataset_template"]
 
 

@@ -129,7 +129,7 @@ class VTSlacPolicy(PreTrainedPolicy):
         """vt-robosuite's card (install lines, the exact lerobot-eval command, what trained it) instead of
         LeRobot's generic one; LeRobot's where the vt-robosuite app that renders it is not installed."""
         try:
-            from vt_robosuite.app.hub import lerobot_train_model_card
+            from vt_robosuite.app.cards import lerobot_train_model_card
         except ImportError:
             return super().generate_model_card(dataset_repo_id, model_type, license, tags, cfg=cfg,
                                                dataset_meta=dataset_meta)

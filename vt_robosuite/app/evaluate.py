@@ -57,7 +57,8 @@ def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Pa
             path, run_dir = checkpoint / ckpt.POLICY_DIR, checkpoint.parent.parent
         task = read_run_config(run_dir).task if run_dir is not None and (run_dir / RUN_FILE).is_file() else None
         return path, task
-    from vt_robosuite.app.hub import check_repo_id, download_policy
+    from vt_robosuite.app.hub import download_policy
+    from vt_robosuite.app.repo_ids import check_repo_id
 
     check_repo_id(path_or_id, "--policy.path", not_a_folder=True)
 

@@ -13,6 +13,8 @@ import argparse
 import sys
 
 from vt_robosuite.app import hub
+from vt_robosuite.app.cards import DEFAULT_LICENSE
+from vt_robosuite.app.repo_ids import check_repo_id
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="branch to commit to (created from main when missing); default main")
     parser.add_argument("--dataset", default=None, metavar="USER/NAME",
                         help="dataset the policy was trained on, for the card (default: what the run folder says)")
-    parser.add_argument("--license", default=hub.DEFAULT_LICENSE, help="license for the card (default %(default)s)")
+    parser.add_argument("--license", default=DEFAULT_LICENSE, help="license for the card (default %(default)s)")
     parser.add_argument("--dry-run", action="store_true",
                         help="no network: list the files that would be uploaded and print the model card")
 
@@ -35,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from vt_robosuite.app.tasks import UsageError
 
     try:
-        hub.check_repo_id(args.repo_id)
+        check_repo_id(args.repo_id)
     except UsageError as error:
         print(f"vt-slac push: error: {error}", file=sys.stderr)
         return 2

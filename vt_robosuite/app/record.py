@@ -175,7 +175,7 @@ def record_command(args: argparse.Namespace) -> str:
 def check_replaceable(root: Path) -> None:
     """`--overwrite` replaces only what `record` itself writes: a LeRobotDataset folder (a `meta/info.json` in
     LeRobot's format) or an empty folder. Anything else is refused, untouched."""
-    from vt_robosuite.app.hub import read_dataset_info
+    from vt_robosuite.app.cards import read_dataset_info
 
     if not root.is_dir():
         raise FileExistsError(f"--root {root} is a file, not a dataset folder; --overwrite only replaces a "
@@ -199,7 +199,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import vt_robosuite
-    from vt_robosuite.app.hub import check_repo_id
+    from vt_robosuite.app.repo_ids import check_repo_id
     from vt_robosuite.lerobot_env import VTRobosuiteEnv
 
     # Every argument is checked (the repo id, the task, its expert or the policy) before a folder is touched.
