@@ -72,7 +72,6 @@ def _run(args: argparse.Namespace) -> int:
     from vt_robosuite.app import rollout
     from vt_robosuite.app.policy_io import load_pretrained_policy
     from vt_robosuite.app.tasks import make_env, resolve_task
-    from vt_robosuite.app.video import compose_frames, write_video
 
     if args.episodes < 1:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
@@ -91,14 +90,8 @@ def _run(args: argparse.Namespace) -> int:
     episodes = []
     try:
         if args.video is not None:
-            video_env = make_env(task, train=False, camera_size=camera, occlusion=args.occlusion, render=True)
-            try:
-                first = rollout.run_episode(video_env, base_seed, actor, record=True)
-            finally:
-                video_env.close()
-            fps = float(video_env.metadata["render_fps"])  # every task declares its control rate
-            captions = [f"{task} {slac.config.encoder} step {i}" for i in range(len(first.frames))]
-            written = write_video(compose_frames(first.frames, first.wrenches, fps, captions), args.video, fps)
+            first, written = rollout.record_episode_video(slac, task, base_seed, args.video, camera_size=camera,
+                                                          occlusion=args.occlusion)
             print(f"video: {written}")
             episodes.append(first)
         for i in range(len(episodes), args.episodes):

@@ -99,6 +99,25 @@ class DeterministicActor:
             return np.asarray(self.slac.act(history, self.deterministic), dtype=np.float32)
 
 
+def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, occlusion: str | None = None):
+    """One deterministic episode in a rendering env, written to ``path`` as a video of the camera view with the
+    wrist wrench beside it. Returns (the episode, the written path)."""
+    from vt_robosuite.app.tasks import make_env
+    from vt_robosuite.app.video import compose_frames, write_video
+
+    env = make_env(task, train=False, camera_size=camera_size, occlusion=occlusion, render=True)
+    was_training = slac.training
+    slac.eval()
+    try:
+        episode = run_episode(env, seed, DeterministicActor(slac), record=True)
+    finally:
+        slac.train(was_training)
+        env.close()
+    fps = float(env.metadata["render_fps"])  # every task declares its control rate
+    captions = [f"{task} {slac.config.encoder} step {i}" for i in range(len(episode.frames))]
+    return episode, write_video(compose_frames(episode.frames, episode.wrenches, fps, captions), path, fps)
+
+
 def evaluate(env, slac, episodes: int, base_seed: int) -> EvalSummary:
     actor = DeterministicActor(slac)
     was_training = slac.training

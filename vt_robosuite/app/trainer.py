@@ -443,22 +443,9 @@ class Trainer:
         return 0
 
     def _record_video(self) -> Path | None:
-        from vt_robosuite.app.video import compose_frames, write_video
-
         self._bar.set_description("recording video")
-        env = make_env(self.config.task, train=False, camera_size=self.schedule.camera_size, render=True)
-        try:
-            was_training = self.slac.training
-            self.slac.eval()
-            episode = rollout.run_episode(env, eval_seed(self.config), rollout.DeterministicActor(self.slac),
-                                          record=True)
-            self.slac.train(was_training)
-        finally:
-            env.close()
-        fps = float(env.metadata["render_fps"])  # every task declares its control rate
-        captions = [f"{self.config.task} {self.config.encoder} step {i}" for i in range(len(episode.frames))]
-        frames = compose_frames(episode.frames, episode.wrenches, fps, captions)
-        return write_video(frames, self.run_dir / VIDEO_FILE, fps)
+        return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config),
+                                            self.run_dir / VIDEO_FILE, camera_size=self.schedule.camera_size)[1]
 
     def _write_curve(self) -> None:
         from vt_robosuite.app.plots import plot_run_curve
