@@ -93,6 +93,7 @@ class Trainer:
         self._episode_open = False
         self._last_eval_seconds = 0.0
         self.stopped_by_budget = False
+        self._ready = False  # see _replay_ready
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         torch.backends.cudnn.benchmark = self.device.startswith("cuda")
 
@@ -200,7 +201,16 @@ class Trainer:
 
     def _pretraining(self) -> bool:
         return (self.counters.env_steps >= self.schedule.initial_random_steps
-                and self.counters.pretrain_updates < self.schedule.pretrain_model_updates)
+                and self.counters.pretrain_updates < self.schedule.pretrain_model_updates and self._replay_ready())
+
+    def _replay_ready(self) -> bool:
+        """Whether the replay holds a window as long as an update samples (S + ac_windows_per_sequence frames).
+        Updates wait for it: with no random collection (``initial_random_steps=0``, e.g. after --init), the
+        actor's first steps fill the replay."""
+        if not self._ready:
+            cfg = self.slac.config
+            self._ready = self.replay.num_valid_starts(cfg.seq_len + cfg.ac_windows_per_sequence) > 0
+        return self._ready
 
     def _collecting(self) -> bool:
         return self.counters.env_steps < self.schedule.initial_random_steps
@@ -345,7 +355,7 @@ class Trainer:
         self._episode_length += 1
         self.replay.add(action, float(reward), bool(terminated), obs, bool(terminated or truncated))
         self.history.append(action, obs)
-        if not collecting and c.env_steps % s.update_every == 0:
+        if not collecting and c.env_steps % s.update_every == 0 and self._replay_ready():
             self._update_round()
         self._bar.update(1)
         checkpoint_due = c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps
