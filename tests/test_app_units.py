@@ -236,7 +236,7 @@ def test_video_draws_the_wrench_beside_the_image(tmp_path):
 
 
 def test_cpu_learn_schedule_keeps_the_whole_run_and_updates_every_step():
-    from vt_robosuite.app.presets import make_schedule
+    from vt_robosuite.app.schedule import make_schedule
 
     s = make_schedule("cpu-learn", "DoorOpen-v0")
     assert s.replay_capacity >= s.total_env_steps  # nothing collected is evicted

@@ -21,7 +21,7 @@ import os
 import numpy as np
 import torch
 
-from vt_slac import constants as K_
+from vt_slac import constants as C
 
 MEMORY_HEADROOM = 0.8  # refuse a capacity that needs more than this fraction of the available memory
 
@@ -38,9 +38,9 @@ def available_memory_bytes() -> int:
 def _check_obs(obs: dict, image_shape: tuple[int, int, int], history_len: int) -> None:
     channels, height, width = image_shape
     expected = {
-        K_.OBS_PIXELS: ((height, width, channels), np.uint8),
-        K_.OBS_WRENCH: ((6,), np.float32),
-        K_.OBS_WRENCH_HISTORY: ((history_len, 6), np.float32),
+        C.OBS_PIXELS: ((height, width, channels), np.uint8),
+        C.OBS_WRENCH: ((6,), np.float32),
+        C.OBS_WRENCH_HISTORY: ((history_len, 6), np.float32),
     }
     for key, (shape, dtype) in expected.items():
         if key not in obs:
@@ -118,9 +118,9 @@ class SequenceReplay:
     def _write(self, obs: dict, action, reward: float, terminal: bool, step: int) -> None:
         _check_obs(obs, self.image_shape, self.wrench_history_len)
         i = self._pos
-        self.images[i] = np.asarray(obs[K_.OBS_PIXELS]).transpose(2, 0, 1)
-        self.wrench[i] = obs[K_.OBS_WRENCH]
-        self.wrench_history[i] = obs[K_.OBS_WRENCH_HISTORY]
+        self.images[i] = np.asarray(obs[C.OBS_PIXELS]).transpose(2, 0, 1)
+        self.wrench[i] = obs[C.OBS_WRENCH]
+        self.wrench_history[i] = obs[C.OBS_WRENCH_HISTORY]
         self.actions[i] = action
         self.rewards[i] = reward
         self.terminals[i] = terminal
@@ -132,8 +132,8 @@ class SequenceReplay:
     def add_first(self, obs: dict) -> None:
         """The reset observation of a new episode (closes an open one), after ``start_padding`` zero frames."""
         if self.start_padding:
-            zeros = {key: np.zeros_like(np.asarray(obs[key])) for key in (K_.OBS_PIXELS, K_.OBS_WRENCH,
-                                                                          K_.OBS_WRENCH_HISTORY)}
+            zeros = {key: np.zeros_like(np.asarray(obs[key])) for key in (C.OBS_PIXELS, C.OBS_WRENCH,
+                                                                          C.OBS_WRENCH_HISTORY)}
             for step in range(self.start_padding):
                 self._write(zeros, 0.0, 0.0, False, step)
         self._write(obs, 0.0, 0.0, False, self.start_padding)
@@ -192,12 +192,12 @@ class SequenceReplay:
         index = (first[:, None] + np.arange(frames)) % self.capacity  # (B, T)
         nxt = index[:, 1:]
         return {
-            K_.IMAGES: torch.from_numpy(self.images[index]),
-            K_.WRENCH: torch.from_numpy(self.wrench[index]),
-            K_.WRENCH_HISTORY: torch.from_numpy(self.wrench_history[index]),
-            K_.ACTIONS: torch.from_numpy(self.actions[nxt]),
-            K_.REWARDS: torch.from_numpy(self.rewards[nxt][..., None]),
-            K_.DONES: torch.from_numpy(self.terminals[nxt][..., None].astype(np.float32)),
+            C.IMAGES: torch.from_numpy(self.images[index]),
+            C.WRENCH: torch.from_numpy(self.wrench[index]),
+            C.WRENCH_HISTORY: torch.from_numpy(self.wrench_history[index]),
+            C.ACTIONS: torch.from_numpy(self.actions[nxt]),
+            C.REWARDS: torch.from_numpy(self.rewards[nxt][..., None]),
+            C.DONES: torch.from_numpy(self.terminals[nxt][..., None].astype(np.float32)),
         }
 
     # checkpointing -----------------------------------------------------------------------------------------

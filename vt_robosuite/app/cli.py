@@ -13,7 +13,7 @@ SUBCOMMANDS = {
     "eval": ("vt_robosuite.app.evaluate", "evaluate a checkpoint (local folder or Hub id) in robosuite"),
     "compare": ("vt_robosuite.app.compare", "run a task x encoder x seed grid and draw the comparison"),
     "record": ("vt_robosuite.app.record", "record rollouts (expert or policy) as a LeRobotDataset"),
-    "push": ("vt_robosuite.app.publish", "upload a checkpoint with its model card to the Hugging Face Hub"),
+    "push": ("vt_robosuite.app.push", "upload a checkpoint with its model card to the Hugging Face Hub"),
 }
 
 

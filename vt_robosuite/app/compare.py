@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app.presets import PRESETS
+from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
 
 FIGURE = "comparison.png"

@@ -85,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
     if slac.action_dim != action_dim:
         raise UsageError(f"the policy in {policy_dir} acts in {slac.action_dim} dimensions, "
                          f"task {task} needs {action_dim}")
-    actor = rollout.DeterministicActor(slac)
+    actor = rollout.SlacActor(slac)
     base_seed = args.seed * 100_000
     episodes = []
     try:

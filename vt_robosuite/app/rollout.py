@@ -1,4 +1,4 @@
-"""Episodes in an environment: the deterministic actor (evaluation), the random policy (baseline), recorded ones."""
+"""Episodes in an environment: SLAC's actor (evaluation), the random policy (baseline), recorded ones."""
 
 from __future__ import annotations
 
@@ -83,8 +83,9 @@ def _record(env, obs, episode: Episode) -> None:
     episode.wrenches.append(np.asarray(obs["wrench"], dtype=np.float32))
 
 
-class DeterministicActor:
-    """Callable policy for evaluation: the actor's mean action given the observation history."""
+class SlacActor:
+    """SLAC's actor as a callable policy of the observation history: its mean action (``deterministic``, for
+    evaluation) or a sample (for collecting)."""
 
     def __init__(self, slac, deterministic: bool = True):
         self.slac, self.deterministic = slac, deterministic
@@ -109,7 +110,7 @@ def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, 
     was_training = slac.training
     slac.eval()
     try:
-        episode = run_episode(env, seed, DeterministicActor(slac), record=True)
+        episode = run_episode(env, seed, SlacActor(slac), record=True)
     finally:
         slac.train(was_training)
         env.close()
@@ -119,7 +120,7 @@ def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, 
 
 
 def evaluate(env, slac, episodes: int, base_seed: int) -> EvalSummary:
-    actor = DeterministicActor(slac)
+    actor = SlacActor(slac)
     was_training = slac.training
     slac.eval()
     try:

@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from vt_robosuite.app.presets import Schedule, make_schedule
+from vt_robosuite.app.schedule import Schedule, make_schedule
 from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
 
 RUN_FILE = "run.json"

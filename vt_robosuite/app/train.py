@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from vt_robosuite.app.presets import PRESETS
+from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import ENCODERS, UsageError
 
 DEFAULTS = {"task": "DoorOpen-v0", "encoder": "fusion", "seed": 0, "preset": "cpu-quick"}

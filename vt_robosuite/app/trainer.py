@@ -88,7 +88,7 @@ class Trainer:
             self._restore(resume)
         self.logger = RunLogger(self.run_dir, self.counters.env_steps if resume else None, config.wandb,
                                 self.run_dir.name, json.loads(config.to_json()))
-        self.actor = rollout.DeterministicActor(self.slac, deterministic=False)
+        self.actor = rollout.SlacActor(self.slac, deterministic=False)
         self.losses: dict = {}
         self._episode_open = False
         self._last_eval_seconds = 0.0

@@ -1,0 +1,55 @@
+"""What demonstrations buy: env steps and wall clock to 50 % / 80 % evaluation success with 0, 5, 20 and 50
+scripted-expert episodes (fusion SLAC, the cpu-quick schedule), over seeds; writes results/demo_benefit.json.
+
+    uv run python benchmarks/demo_benefit.py                                  # the default grid, resumable
+    uv run python benchmarks/demo_benefit.py --tasks DoorOpen-v0 --demos none expert:20 --seeds 0
+
+One `vt-slac compare` grid per demonstration setting, in runs/demo_benefit/<setting>/. It is incremental: interrupt
+it at any time and run the same command again; finished runs are reused and unfinished ones resume. After every
+setting it rewrites results/demo_benefit.json from every run with results so far (a setting with no finished run
+is left out), so a partial grid is reported as partial: each row says how many seeds it holds.
+
+The cpu-quick schedule runs with its time budget off, so every run reaches the same env steps whatever the machine's
+load; video off. The default grid is 2 tasks x 4 settings x 2 seeds = 16 runs of ~12 min each on the 2-core CPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_file import ROOT, write_result  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0", "PegInsertion-v0"])
+    parser.add_argument("--demos", nargs="+", default=["none", "expert:5", "expert:20", "expert:50"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    parser.add_argument("--steps", type=int, default=6_000, help="env steps per run (cpu-quick's)")
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "demo_benefit")
+    args = parser.parse_args(argv)
+
+    from vt_robosuite.app.cli import main as vt_slac
+
+    rows, status = [], 0
+    for demos in args.demos:
+        grid = args.out / demos.replace(":", "")
+        status |= vt_slac(["compare", "--tasks", *args.tasks, "--encoders", "fusion", "--seeds",
+                           *map(str, args.seeds), "--steps", str(args.steps), "--preset", "cpu-quick",
+                           "--demos", demos, "--out", str(grid), "--set", "time_budget_s=none", "--set", "video=false"])
+        table = grid / "comparison.csv"
+        if table.is_file():
+            with table.open() as handle:
+                rows += [{"demos": demos, **row} for row in csv.DictReader(handle)]
+        path = write_result("demo_benefit", {"settings": args.demos, "seeds": args.seeds, "steps": args.steps,
+                                             "rows": rows})
+        print(f"wrote {path} ({len(rows)} rows)")
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
