@@ -6,6 +6,9 @@ import argparse
 import importlib
 import sys
 
+# Exit status: 0 done, 2 a usage error (bad flags or paths, an unusable checkpoint or dataset: nothing was done),
+# 1 the Hub could not do it (the message says what to do) or the work failed; a subcommand may return 1 itself.
+
 # subcommand -> (module, one-line help). Modules are imported only when their subcommand runs, so
 # `vt-slac --help` stays fast and a broken optional dependency only affects its own subcommand.
 SUBCOMMANDS = {
@@ -34,7 +37,18 @@ def main(argv: list[str] | None = None) -> int:
     from vt_slac.cpu_memory import reuse_freed_memory  # process-wide malloc tuning: the program's, not a model's
 
     reuse_freed_memory()
-    return int(module.run(args) or 0)
+    from vt_robosuite.app.checkpoint import CheckpointError
+    from vt_robosuite.app.hub import HubError
+    from vt_robosuite.app.tasks import UsageError
+
+    try:
+        return int(module.run(args) or 0)
+    except (UsageError, CheckpointError) as error:
+        print(f"vt-slac {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except HubError as error:  # one paragraph of advice
+        print(f"vt-slac {args.command}: {error}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

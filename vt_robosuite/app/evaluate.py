@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from vt_robosuite.app.tasks import UsageError
@@ -28,18 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from vt_robosuite.app.checkpoint import CheckpointError
-    from vt_robosuite.app.hub import HubError
-
-    try:
-        with torch.no_grad():  # scoped: callers in the same process (tests, notebooks) keep autograd
-            return _run(args)
-    except (UsageError, CheckpointError) as error:
-        print(f"vt-slac eval: error: {error}", file=sys.stderr)
-        return 2
-    except HubError as error:
-        print(f"vt-slac eval: {error}", file=sys.stderr)
-        return 1
+    with torch.no_grad():  # scoped: callers in the same process (tests, notebooks) keep autograd
+        return _run(args)
 
 
 def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Path, str | None]:

@@ -34,19 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vt_robosuite.app.tasks import UsageError
-
-    try:
-        check_repo_id(args.repo_id)
-    except UsageError as error:
-        print(f"vt-slac push: error: {error}", file=sys.stderr)
-        return 2
+    check_repo_id(args.repo_id)  # a usage error (exit 2, in cli.main) before any file is read
     try:
         if args.dry_run:
             return _dry_run(args)
         url = hub.push_policy(args.policy_path, args.repo_id, private=True if args.private else None,
                               revision=args.revision, license=args.license, dataset=args.dataset)
-    except (hub.HubError, FileNotFoundError) as error:
+    except FileNotFoundError as error:  # not a policy folder (Hub errors: cli.main)
         print(f"vt-slac push: {error}", file=sys.stderr)
         return 1
     print(f"Pushed {args.policy_path} to {args.repo_id}: {url}")

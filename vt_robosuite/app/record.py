@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import shlex
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -62,16 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vt_robosuite.app.hub import HubError
+    from vt_robosuite.app.tasks import UsageError
 
     try:
         return _run(args)
-    except (ValueError, FileNotFoundError, FileExistsError) as error:
-        print(f"vt-slac record: error: {error}", file=sys.stderr)
-        return 2
-    except HubError as error:  # as push and eval: the message says what to do, exit 1
-        print(f"vt-slac record: {error}", file=sys.stderr)
-        return 1
+    except (ValueError, FileNotFoundError, FileExistsError) as error:  # bad arguments, checked before any write
+        raise UsageError(str(error)) from None
 
 
 # --- who acts --------------------------------------------------------------------------------------------------------

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from vt_robosuite.app.schedule import PRESETS
@@ -44,22 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from vt_robosuite.app.trainer import mark_command_start
 
     mark_command_start()  # the time budget counts from here (imports and env creation included)
-    try:
-        return _run(args)
-    except UsageError as error:
-        print(f"vt-slac train: error: {error}", file=sys.stderr)
-        return 2
-    except Exception as error:
-        from vt_robosuite.app.checkpoint import CheckpointError
-        from vt_robosuite.app.hub import HubError
-
-        if isinstance(error, CheckpointError):
-            print(f"vt-slac train: error: {error}", file=sys.stderr)
-            return 2
-        if isinstance(error, HubError):  # a --demos or --init repo the Hub cannot give: its advice, exit 1
-            print(f"vt-slac train: {error}", file=sys.stderr)
-            return 1
-        raise
+    return _run(args)  # usage, checkpoint and Hub errors become exit codes in cli.main
 
 
 def _run(args: argparse.Namespace) -> int:
