@@ -23,3 +23,18 @@ def _modules_after_import(module: str) -> set[str]:
 def test_import_direction(module, forbidden):
     loaded = {name.split(".")[0] for name in _modules_after_import(module)}
     assert not (loaded & forbidden), f"importing {module} pulled in {sorted(loaded & forbidden)}"
+
+
+@pytest.mark.parametrize(
+    "module, forbidden",
+    [
+        # the cards say what a policy or dataset is, from local files; moving files is hub.py's (which imports them)
+        ("vt_robosuite.app.cards", {"vt_robosuite.app.hub", "vt_robosuite.app.trainer", "torch"}),
+        ("vt_robosuite.app.repo_ids", {"vt_robosuite.app.hub", "vt_robosuite.app.cards", "torch"}),
+        # the LeRobot env type needs nothing of the policy
+        ("vt_robosuite.lerobot_env", {"vt_slac", "lerobot_policy_vt_slac"}),
+    ],
+)
+def test_module_dependencies(module, forbidden):
+    loaded = _modules_after_import(module)
+    assert not (loaded & forbidden), f"importing {module} pulled in {sorted(loaded & forbidden)}"
