@@ -17,15 +17,15 @@ def test_record_push_to_hub_then_pull(loopback_hub, tmp_path, capsys):  # noqa: 
     from vt_robosuite.app.cli import main
 
     source = tmp_path / "recorded"
-    assert main(["record", "--task", "DoorOpen-v0", "--episodes", "1", "--episode-length", "5", "--repo-id", REPO,
+    assert main(["record", "--task", "DoorOpen-v0", "--episodes", "1", "--episode-length", "3", "--repo-id", REPO,
                  "--root", str(source), "--push-to-hub", "--no-progress"]) == 0
     assert "pushed to" in capsys.readouterr().out
 
     pulled = LeRobotDataset(REPO, root=tmp_path / "pulled")
-    assert pulled.num_episodes == 1 and pulled.num_frames == 5 and pulled.fps == CONTROL_FREQ
+    assert pulled.num_episodes == 1 and pulled.num_frames == 3 and pulled.fps == CONTROL_FREQ
     assert pulled.meta.video_keys == ["observation.images.taskview"]
-    assert pulled[4]["observation.images.taskview"].shape == (3, 84, 84)  # the video came along and decodes
-    assert pulled[4]["next.done"].item() and not pulled[4]["next.terminated"].item()  # time limit, not the task
+    assert pulled[2]["observation.images.taskview"].shape == (3, 84, 84)  # the video came along and decodes
+    assert pulled[2]["next.done"].item() and not pulled[2]["next.terminated"].item()  # time limit (the expert needs ~5)
     card = DatasetCard.load(tmp_path / "pulled" / "README.md")
     assert "DoorOpen-v0" in card.data.tags
     assert "vt-slac record --task DoorOpen-v0 --policy expert --episodes 1" in card.text
