@@ -24,6 +24,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results_file import ROOT, write_result  # noqa: E402
 
 
+THRESHOLD = 0.8
+
+
+def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
+    """Per run of ``task`` in ``grid``: its seed, the env steps it was evaluated to, and the env steps and wall clock
+    at its first evaluation at or above ``threshold`` (None when it never got there). The wall clock is the run's
+    own (`wall_time_s` of metrics.csv: from the start of its loop, the random baseline and the demonstrations
+    included, imports and env creation not)."""
+    found = []
+    for metrics in sorted(grid.glob(f"{task}-fusion-s*/metrics.csv")):
+        with metrics.open() as handle:
+            rows = list(csv.DictReader(handle))
+        hit = next((r for r in rows if float(r["eval_success_rate"]) >= threshold), None)
+        found.append({"seed": int(metrics.parent.name.rsplit("-s", 1)[1]), "evaluated_to": int(rows[-1]["env_steps"]),
+                      "env_steps": int(hit["env_steps"]) if hit else None,
+                      "wall_time_s": round(float(hit["wall_time_s"]), 1) if hit else None})
+    return found
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0", "PegInsertion-v0"])
@@ -31,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--steps", type=int, default=6_000, help="env steps per run (cpu-quick's)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "demo_benefit")
+    parser.add_argument("--report-only", action="store_true", help="no training: rewrite the result from the runs")
     args = parser.parse_args(argv)
 
     from vt_robosuite.app.cli import main as vt_slac
@@ -38,13 +58,16 @@ def main(argv: list[str] | None = None) -> int:
     rows, status = [], 0
     for demos in args.demos:
         grid = args.out / demos.replace(":", "")
-        status |= vt_slac(["compare", "--tasks", *args.tasks, "--encoders", "fusion", "--seeds",
-                           *map(str, args.seeds), "--steps", str(args.steps), "--preset", "cpu-quick",
-                           "--demos", demos, "--out", str(grid), "--set", "time_budget_s=none", "--set", "video=false"])
+        if not args.report_only:
+            status |= vt_slac(["compare", "--tasks", *args.tasks, "--encoders", "fusion", "--seeds",
+                               *map(str, args.seeds), "--steps", str(args.steps), "--preset", "cpu-quick",
+                               "--demos", demos, "--out", str(grid), "--set", "time_budget_s=none",
+                               "--set", "video=false"])
         table = grid / "comparison.csv"
         if table.is_file():
             with table.open() as handle:
-                rows += [{"demos": demos, **row} for row in csv.DictReader(handle)]
+                rows += [{"demos": demos, **row, "runs": runs_reaching(grid, row["task"], THRESHOLD)}
+                         for row in csv.DictReader(handle)]
         path = write_result("demo_benefit", {"settings": args.demos, "seeds": args.seeds, "steps": args.steps,
                                              "rows": rows})
         print(f"wrote {path} ({len(rows)} rows)")
