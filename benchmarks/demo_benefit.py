@@ -62,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
             status |= vt_slac(["compare", "--tasks", *args.tasks, "--encoders", "fusion", "--seeds",
                                *map(str, args.seeds), "--steps", str(args.steps), "--preset", "cpu-quick",
                                "--demos", demos, "--out", str(grid), "--set", "time_budget_s=none",
-                               "--set", "video=false"])
+                               "--set", "video=false",
+                               # one thread for every run, so that their wall clocks compare (left to itself,
+                               # compare picks threads by the load average at each run's start)
+                               "--threads", "1"])
         table = grid / "comparison.csv"
         if table.is_file():
             with table.open() as handle:
