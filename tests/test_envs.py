@@ -308,18 +308,17 @@ def test_out_of_range_actions_are_clipped():
 def test_defaults_follow_gymnasium_and_tasks_are_described():
     """render_mode defaults to None (gymnasium's default): render() draws nothing. `task` and `task_description`
     are the same plain-language string, which LeRobot's evaluation passes language-conditioned policies."""
-    from vt_robosuite.envs.registration import ALL_IDS, TASK_DESCRIPTIONS
+    from vt_robosuite.envs.registration import TASKS, task_description
 
     e = vt_robosuite.make("Push-v0")
     try:
         e.reset(seed=0)
         assert e.render_mode is None and e.render() is None
-        assert e.unwrapped.task == e.unwrapped.task_description == TASK_DESCRIPTIONS["Push-v0"]
-        assert e.get_wrapper_attr("task_description") == TASK_DESCRIPTIONS["Push-v0"]  # what a vector env's call() reads
+        assert e.unwrapped.task == e.unwrapped.task_description == task_description("Push-v0")
+        assert e.get_wrapper_attr("task_description") == task_description("Push-v0")  # what a vector env's call() reads
     finally:
         e.close()
-    assert set(TASK_DESCRIPTIONS) == set(ALL_IDS)
-    assert len(set(TASK_DESCRIPTIONS.values())) == len(TASK_DESCRIPTIONS)
+    assert len({spec.description for spec in TASKS.values()}) == len(TASKS)
 
 
 def test_invalid_render_mode_and_task():

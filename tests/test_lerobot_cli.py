@@ -100,13 +100,13 @@ def test_recorded_dataset_loads_with_lerobot(expert_dataset):
     assert dataset.features["observation.images.taskview"]["dtype"] == "video"
     assert dataset.meta.video_keys == ["observation.images.taskview"]
 
-    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+    from vt_robosuite.envs.registration import task_description
     from vt_robosuite.lerobot_env import STATE_NAMES, WRENCH_NAMES
 
     assert dataset.features["observation.state"]["names"] == list(STATE_NAMES)
     assert dataset.features["observation.wrench"]["names"] == list(WRENCH_NAMES)
     assert dataset.features["action"]["names"] == ["delta_x", "delta_y", "delta_z"]
-    assert list(dataset.meta.tasks.index) == [TASK_DESCRIPTIONS[TASK]]  # the env's own task string
+    assert list(dataset.meta.tasks.index) == [task_description(TASK)]  # the env's own task string
     frames = dataset.hf_dataset.with_format("numpy")
     state, wrench = np.asarray(frames["observation.state"]), np.asarray(frames["observation.wrench"])
     np.testing.assert_array_equal(state[:, 4:], wrench)  # the state carries the end-of-step wrench

@@ -16,8 +16,8 @@ from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
-from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, TASK_SHAPES, VTRobosuiteEnv, policy_features_for
-from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
+from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, VTRobosuiteEnv, policy_features_for
+from vt_robosuite.envs.registration import CONTROL_FREQ, TASKS, task_description
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,
@@ -29,7 +29,7 @@ def test_env_type_is_registered_and_parses_flags():
     config = draccus.parse(VTRobosuiteEnv, args=["--task=ToyReach-v0", "--camera_size=32", "--episode_length=7"])
     assert (config.gym_id, config.fps, config.package_name) == ("vt_robosuite/ToyReach-v0", CONTROL_FREQ, "vt_robosuite")
     assert config.gym_kwargs == {"render_mode": "rgb_array", "max_episode_steps": 7, "camera_size": 32}
-    assert config.task_description == TASK_DESCRIPTIONS["ToyReach-v0"]
+    assert config.task_description == task_description("ToyReach-v0")
     with pytest.raises(ValueError, match="DoorOpen-v0"):  # the registration's error lists the valid names
         VTRobosuiteEnv(task="DoorClose-v0")
 
@@ -52,7 +52,7 @@ def test_env_plugin_alone_registers_the_type_without_slac_or_a_simulator():
     assert not loaded, f"importing the env plugin and making a config pulled in {sorted(loaded)}"
 
 
-@pytest.mark.parametrize("task", list(TASK_SHAPES))
+@pytest.mark.parametrize("task", list(TASKS))
 def test_static_features_match_the_built_task(task):
     import vt_robosuite
 
@@ -67,7 +67,7 @@ def test_static_features_match_the_built_task(task):
         assert env.unwrapped.task_description == config.task_description
     finally:
         env.close()
-    size, history, action_dim = TASK_SHAPES[task]
+    size, history, action_dim = TASKS[task].shapes
     assert config.policy_features() == policy_features_for(size, history, action_dim)
     dataset = config.dataset_features()
     assert all(ft["names"] is not None and len(ft["names"]) == ft["shape"][-1] for ft in dataset.values())
@@ -118,5 +118,5 @@ def test_lerobot_eval_loop_runs_vt_slac_in_the_task(use_async):
     overall = info["overall"]
     assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
     assert len(policy._histories) == 2  # one history per vectorized env
-    assert tasks and all(task == [TASK_DESCRIPTIONS["ToyReach-v0"]] * 2 for task in tasks)  # read from the envs
+    assert tasks and all(task == [task_description("ToyReach-v0")] * 2 for task in tasks)  # read from the envs
 

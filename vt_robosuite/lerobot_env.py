@@ -21,7 +21,7 @@ robots put their scalar sensors (F/T included) into the state: a policy that rea
 `observation.images.taskview` (the camera key of `vt-slac record` datasets) and appends the wrench to the state.
 `frame_features` does the same to a raw observation for datasets, so recorded frames and evaluation inputs agree.
 
-Shapes come from a static table per task (`TASK_SHAPES`, checked against the built envs by
+Shapes come from the task registry (`registration.TASKS`, checked against the built envs by
 tests/test_lerobot_env.py): making the config builds no env.
 
 This module imports LeRobot's env config and gymnasium, never the learning core or the policy plugin.
@@ -41,7 +41,7 @@ from lerobot.processor import (
 )
 from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_IMAGES, OBS_STATE, OBS_STR
 
-from vt_robosuite.envs.registration import CONTROL_FREQ, NAMESPACE, TASK_DESCRIPTIONS, full_id
+from vt_robosuite.envs.registration import CONTROL_FREQ, NAMESPACE, short_id, task_spec
 
 CAMERA = "taskview"  # LeRobot's name for the task camera (the `pixels` observation)
 IMAGE_KEY = f"{OBS_IMAGES}.{CAMERA}"
@@ -53,15 +53,6 @@ AGENT_POS_NAMES = ("eef_x", "eef_y", "eef_z", "gripper_opening")  # the env's `a
 WRENCH_NAMES = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")  # N, N m, world axes
 STATE_NAMES = AGENT_POS_NAMES + WRENCH_NAMES
 ACTION_NAMES = ("delta_x", "delta_y", "delta_z", "gripper")  # a task with A actions uses the first A
-
-# short id -> (default camera size, wrench history length K, action dim): the tasks' own defaults
-TASK_SHAPES: dict[str, tuple[int, int, int]] = {
-    "Push-v0": (84, 25, 3),
-    "DoorOpen-v0": (84, 25, 3),
-    "Pick-v0": (84, 25, 4),
-    "PegInsertion-v0": (84, 25, 3),
-    "ToyReach-v0": (64, 5, 2),
-}
 
 
 def policy_features_for(image_size: int, wrench_history_len: int, action_dim: int) -> dict[str, PolicyFeature]:
@@ -144,7 +135,7 @@ class VTRobosuiteEnv(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.task = full_id(self.task)[len(NAMESPACE) + 1 :]  # clear error listing valid names if unknown
+        self.task = short_id(self.task)  # clear error listing valid names if unknown
         if self.fps != CONTROL_FPS:
             raise ValueError(f"env.fps={self.fps}: vt_robosuite tasks run at {CONTROL_FPS} Hz")
         if self.camera_size is not None and int(self.camera_size) < 8:
@@ -159,13 +150,13 @@ class VTRobosuiteEnv(EnvConfig):
     @property
     def shapes(self) -> tuple[int, int, int]:
         """(camera size, wrench history length K, action dim) of this configuration."""
-        size, history, action_dim = TASK_SHAPES[self.task]
+        size, history, action_dim = task_spec(self.task).shapes
         return (int(self.camera_size) if self.camera_size is not None else size), history, action_dim
 
     @property
     def task_description(self) -> str:
         """The plain-language instruction (the envs' `task_description`, recorded frames' `task`)."""
-        return TASK_DESCRIPTIONS[self.task]
+        return task_spec(self.task).description
 
     @property
     def package_name(self) -> str:
@@ -198,6 +189,6 @@ class VTRobosuiteEnv(EnvConfig):
         return dataset_features(*self.shapes)
 
 
-__all__ = ["ACTION_NAMES", "CAMERA", "CONTROL_FPS", "IMAGE_KEY", "STATE_NAMES", "TASK_SHAPES", "WRENCH_NAMES",
+__all__ = ["ACTION_NAMES", "CAMERA", "CONTROL_FPS", "IMAGE_KEY", "STATE_NAMES", "WRENCH_NAMES",
            "StateWithWrenchProcessorStep", "VTRobosuiteEnv", "dataset_features", "frame_features",
            "policy_features_for"]

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-ENCODER_NAMES = ("fusion", "vtt", "poe", "concat", "fusion_seed")
 # The fields that define the networks and what they compute from an observation: a trained policy fixes them
 # (its weights only fit these values). The others say how it trains.
 MODEL_FIELDS = (
@@ -21,7 +20,7 @@ MODEL_FIELDS = (
 @dataclass
 class SlacConfig:
     # --- which encoder and the observation sizes -------------------------------------------------------------
-    encoder: str = "fusion"  # one of ENCODER_NAMES (encoders/*.py)
+    encoder: str = "fusion"  # a name of the encoder registry (vt_slac.encoders.REGISTRY)
     image_size: int = 84  # H = W of the camera image
     seq_len: int = 8  # S: the actor sees S frames and S - 1 actions; the model trains on S + 1 frames
     feature_dim: int = 288  # D: encoder output per frame, the latent model's observation
@@ -106,8 +105,10 @@ class SlacConfig:
         def fail(name: str, expected: str) -> None:
             raise ValueError(f"SlacConfig.{name}={getattr(self, name)!r} is invalid: expected {expected}")
 
-        if self.encoder not in ENCODER_NAMES:
-            fail("encoder", f"one of {', '.join(ENCODER_NAMES)}")
+        from vt_slac.encoders import REGISTRY  # the registry imports this module: read it when validating
+
+        if self.encoder not in REGISTRY:
+            fail("encoder", f"one of {', '.join(REGISTRY)}")
         for name in (
             "image_size", "seq_len", "feature_dim", "z1_dim", "z2_dim", "latent_hidden_dim", "image_feature_dim",
             "lstm_hidden_dim", "tactile_feature_dim", "vtt_patch_size", "vtt_width", "vtt_depth", "vtt_heads",
@@ -197,4 +198,4 @@ class SlacConfig:
         return cls(**values)
 
 
-__all__ = ["ENCODER_NAMES", "MODEL_FIELDS", "SlacConfig"]
+__all__ = ["MODEL_FIELDS", "SlacConfig"]

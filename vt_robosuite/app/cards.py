@@ -337,9 +337,10 @@ def _eval_results(facts: ModelCardFacts) -> list | None:
 
     if facts.eval_success_rate is None or not facts.task:
         return None
-    from vt_robosuite import TASK_IDS
+    from vt_robosuite.envs.registration import TASKS
 
-    simulator = "robosuite/MuJoCo" if facts.task in TASK_IDS else "numpy (the ToyReach toy task)"
+    spec = TASKS.get(facts.task)
+    simulator = "robosuite/MuJoCo" if spec is not None and spec.robosuite_class else "numpy (the ToyReach toy task)"
     protocol = {"simulator": simulator, "episodes": facts.eval_episodes}
     command = facts.eval_command or (f"vt-slac eval {facts.eval_flags}" if facts.eval_flags else None)
     if command:
@@ -413,11 +414,11 @@ def lerobot_train_model_card(policy_config, dataset_repo_id: str | None, *, lice
     """The card `lerobot-train --policy.push_to_hub` uploads for a vt_slac policy (`VTSlacPolicy.generate_model_card`
     calls this): the same template as `vt-slac push`, from what lerobot-train knows at the end of its run (its
     config, which it uploads as train_config.json beside the card, and the dataset's metadata)."""
-    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
+    from vt_robosuite.envs.registration import TASKS
 
     task = getattr(getattr(cfg, "env", None), "task", None)
     if task is None and dataset_meta is not None:  # an offline run: the dataset's instruction names its task
-        by_description = {description: task_id for task_id, description in TASK_DESCRIPTIONS.items()}
+        by_description = {spec.description: task_id for task_id, spec in TASKS.items()}
         found = {by_description.get(str(t)) for t in dataset_meta.tasks.index}
         task = found.pop() if len(found) == 1 else None
     facts = ModelCardFacts(

@@ -40,9 +40,9 @@ def parse_demos(spec: str, task: str) -> DemoSource:
         count = text[len(EXPERT_PREFIX):]
         if not count.isdigit() or int(count) < 1:
             raise UsageError(f"--demos {spec}: expected expert:N with N a positive number of episodes")
-        from vt_robosuite.envs.registration import TASK_IDS
+        from vt_robosuite.envs.registration import task_spec
 
-        if task not in TASK_IDS:  # every robosuite task has a scripted expert (envs/experts.py)
+        if task_spec(task).expert is None:
             raise UsageError(f"--demos {spec}: task {task} has no scripted expert; use --demos none")
         return DemoSource("expert", int(count))
     if not text:
@@ -106,8 +106,8 @@ def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
     task (its instruction), with episodes, the camera at the run's size and the task's wrench history and
     actions. Returns its number of episodes; a UsageError saying what differs otherwise."""
     from vt_robosuite.app.cards import dataset_tasks, read_dataset_info
-    from vt_robosuite.envs.registration import TASK_DESCRIPTIONS
-    from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY, TASK_SHAPES
+    from vt_robosuite.envs.registration import task_spec
+    from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY
 
     try:
         info = read_dataset_info(root)
@@ -117,12 +117,13 @@ def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
     episodes = int(info.get("total_episodes") or 0)
     if episodes < 1:
         raise UsageError(f"--demos {spec}: the dataset at {root} holds no episodes")
-    wanted = TASK_DESCRIPTIONS[task]
+    spec = task_spec(task)
+    wanted = spec.description
     tasks = dataset_tasks(root)
     if wanted not in tasks:
         raise UsageError(f"--demos {spec}: the dataset's task is {tasks or 'not recorded'}, this run's {task} is "
                          f"{wanted!r}; record demonstrations of {task} (vt-slac record --task {task})")
-    _, history_len, action_dim = TASK_SHAPES[task]
+    _, history_len, action_dim = spec.shapes
     required = {IMAGE_KEY: [camera_size, camera_size, 3], OBS_WRENCH: [6], OBS_WRENCH_HISTORY: [history_len, 6],
                 "action": [action_dim], "next.reward": [1], "next.terminated": [1]}
     for key, shape in required.items():

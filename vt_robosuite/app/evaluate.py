@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 
 from vt_robosuite.app.tasks import UsageError
-
-OCCLUSIONS = ("none", "low", "high")
+from vt_robosuite.envs.occluders import OCCLUSION_LEVELS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a run folder, a checkpoint folder, a pretrained_model folder, or a Hub repo id")
     parser.add_argument("--task", help="task name (default: the task the policy was trained on, else DoorOpen-v0)")
     parser.add_argument("--episodes", type=int, default=50)
-    parser.add_argument("--occlusion", choices=OCCLUSIONS, help="camera occlusion level (default: the task's)")
+    parser.add_argument("--occlusion", choices=OCCLUSION_LEVELS, help="camera occlusion level (default: the task's)")
     parser.add_argument("--video", type=Path, help="also record the first episode (MP4, or GIF when named .gif)")
     parser.add_argument("--seed", type=int, default=0, help="episode i uses env seed seed*100000 + i")
     parser.add_argument("--device", default="cpu")

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vt_robosuite.envs.occluders import OCCLUSION_LEVELS
+
 EXPERT = "expert"
 
 
@@ -52,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (default 0)")
     parser.add_argument("--expert-noise", type=float, default=0.0,
                         help="std of Gaussian noise on the expert's actions, for varied demonstrations (default 0)")
-    parser.add_argument("--occlusion", choices=("none", "low", "high"), default=None,
+    parser.add_argument("--occlusion", choices=OCCLUSION_LEVELS, default=None,
                         help="camera occluders (robosuite tasks; default: the task's)")
     parser.add_argument("--camera-size", type=int, default=None, help="H = W of the camera image (default: the task's)")
     parser.add_argument("--episode-length", type=int, default=None, help="max steps per episode (default: the task's)")
@@ -195,6 +197,7 @@ def _run(args: argparse.Namespace) -> int:
 
     import vt_robosuite
     from vt_robosuite.app.repo_ids import check_repo_id
+    from vt_robosuite.envs.registration import task_spec
     from vt_robosuite.lerobot_env import VTRobosuiteEnv
 
     # Every argument is checked (the repo id, the task, its expert or the policy) before a folder is touched.
@@ -217,7 +220,7 @@ def _run(args: argparse.Namespace) -> int:
             shutil.rmtree(root)
         dataset = LeRobotDataset.create(
             repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
-            robot_type="panda" if env_config.task in vt_robosuite.TASK_IDS else None, use_videos=True,
+            robot_type="panda" if task_spec(env_config.task).robosuite_class else None, use_videos=True,
             # only the decoder of this (write-only) object; naming it skips LeRobot's torchcodec probe, which prints
             # a long traceback where torchcodec's FFmpeg libraries are missing
             video_backend="pyav",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from vt_robosuite.envs.registration import TASK_IDS as _TASKS_WITH_EXPERTS  # every robosuite task has one
+from vt_robosuite.envs.registration import task_spec
 
 
 @dataclass
@@ -70,7 +70,7 @@ def _cpu_quick(task: str) -> Schedule:
         replay_capacity=8_000,
         camera_size=64,
         time_budget_s=870.0,
-        demos="expert:20" if task in _TASKS_WITH_EXPERTS else "none",
+        demos="expert:20" if task_spec(task).expert else "none",
         # vtt: 16-px patches tile the 64-px image (4x4 = 16 image tokens; the paper's 14-px patches need 84 or 56)
         # Imitation first: a behaviour-cloning weight 2.5x TD3+BC's and a low start temperature, so that the actor
         # and its exploration stay with the demonstrations while the critics are still noisy

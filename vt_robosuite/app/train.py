@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from vt_robosuite.app.schedule import PRESETS
-from vt_robosuite.app.tasks import ENCODERS, UsageError
+from vt_robosuite.app.tasks import UsageError, valid_encoders
 
 DEFAULTS = {"task": "DoorOpen-v0", "encoder": "fusion", "seed": 0, "preset": "cpu-quick"}
 
@@ -14,7 +14,7 @@ DEFAULTS = {"task": "DoorOpen-v0", "encoder": "fusion", "seed": 0, "preset": "cp
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     # Defaults are None so that --resume can tell which flags the user actually gave.
     parser.add_argument("--task", help=f"task name (default {DEFAULTS['task']}; ToyReach-v0 is a fast numpy toy)")
-    parser.add_argument("--encoder", help=f"one of {', '.join(ENCODERS)} (default {DEFAULTS['encoder']})")
+    parser.add_argument("--encoder", help=f"one of {', '.join(valid_encoders())} (default {DEFAULTS['encoder']})")
     parser.add_argument("--seed", type=int, help="seed (default 0)")
     parser.add_argument("--steps", type=int, help="total env steps (default: the preset's)")
     parser.add_argument("--preset", help=f"one of {', '.join(PRESETS)} (default {DEFAULTS['preset']})")
@@ -152,9 +152,9 @@ def _load_init(source: str):
 
 
 def _check_init_fits(source: str, policy, task: str) -> None:
-    from vt_robosuite.lerobot_env import TASK_SHAPES
+    from vt_robosuite.envs.registration import task_spec
 
-    _, history_len, action_dim = TASK_SHAPES[task]
+    _, history_len, action_dim = task_spec(task).shapes
     if (policy.action_dim, policy.wrench_history_len) != (action_dim, history_len):
         raise UsageError(f"--init {source}: the policy acts in {policy.action_dim} dimensions from "
                          f"{policy.wrench_history_len} wrench samples per step; {task} has {action_dim} and "

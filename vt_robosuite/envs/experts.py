@@ -169,18 +169,16 @@ class PegInsertionExpert(_Expert):
         return self.toward(target, max_speed=0.4)
 
 
-EXPERTS = {
-    "VTDoorOpen": DoorOpenExpert,
-    "VTPush": PushExpert,
-    "VTPick": PickExpert,
-    "VTPegInsertion": PegInsertionExpert,
-}
-
-
 def make_expert(env, noise: float = 0.0, seed: int | None = None) -> _Expert:
-    """The scripted expert of ``env``'s task (a gym env from ``vt_robosuite.make`` or a robosuite task)."""
+    """The scripted expert of ``env``'s task (a gym env from ``vt_robosuite.make`` or a robosuite task), as the
+    task registry (``registration.TASKS``) names it."""
+    from vt_robosuite.envs.registration import TASKS, load
+
+    experts = {spec.robosuite_class: spec.expert for spec in TASKS.values() if spec.robosuite_class and spec.expert}
     task = _task_of(env)
     for cls in type(task).__mro__:
-        if cls.__name__ in EXPERTS:
-            return EXPERTS[cls.__name__](env, noise=noise, seed=seed)
-    raise ValueError(f"no expert for {type(task).__name__}; experts exist for {', '.join(EXPERTS)}")
+        expert = experts.get(f"{cls.__module__}:{cls.__name__}")
+        if expert is not None:
+            return load(expert)(env, noise=noise, seed=seed)
+    known = ", ".join(name.rpartition(":")[2] for name in experts)
+    raise ValueError(f"no expert for {type(task).__name__}; experts exist for {known}")

@@ -11,30 +11,23 @@ robosuite is imported when an environment is constructed, not when this module i
 
 from __future__ import annotations
 
-import importlib
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, check_occlusion
-from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
+from vt_robosuite.envs.registration import CONTROL_FREQ, TASKS, load
 
-#: task name -> (module, robosuite class)
-TASKS: dict[str, tuple[str, str]] = {
-    "Push": ("vt_robosuite.envs.push", "VTPush"),
-    "DoorOpen": ("vt_robosuite.envs.door_open", "VTDoorOpen"),
-    "Pick": ("vt_robosuite.envs.pick", "VTPick"),
-    "PegInsertion": ("vt_robosuite.envs.peg_insertion", "VTPegInsertion"),
-}
 RENDER_MODES = ("rgb_array",)
 
 
-def task_class(task: str):
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
-    module, name = TASKS[task]
-    return getattr(importlib.import_module(module), name)
+def _robosuite_spec(task: str):
+    """The registry row of a robosuite task by its name without version ("DoorOpen"); ValueError if unknown."""
+    spec = TASKS.get(f"{task}-v0")
+    if spec is None or spec.robosuite_class is None:
+        valid = [name.removesuffix("-v0") for name, row in TASKS.items() if row.robosuite_class]
+        raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(valid)}")
+    return spec
 
 
 class VTRobosuiteEnv(gym.Env):
@@ -53,14 +46,14 @@ class VTRobosuiteEnv(gym.Env):
         render_size: int = 256,
         **task_kwargs,
     ):
-        cls = task_class(task)
+        spec = _robosuite_spec(task)
         check_occlusion(occlusion)
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"invalid render_mode {render_mode!r}; valid values: None, {', '.join(RENDER_MODES)}")
         self.task_name = task
-        self.task = self.task_description = TASK_DESCRIPTIONS[f"{task}-v0"]
+        self.task = self.task_description = spec.description
         self.render_mode = render_mode
-        self.sim_env = cls(
+        self.sim_env = load(spec.robosuite_class)(
             occlusion=occlusion, camera_size=camera_size, curriculum=curriculum, render_size=render_size, **task_kwargs
         )
         n = int(camera_size)

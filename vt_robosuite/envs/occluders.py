@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 
-OCCLUSION_LEVELS = ("none", "low", "high")
-DEFAULT_OCCLUSION = "none"  # the original benchmark has no occluders; "low"/"high" are the harder conditions
 MAX_OCCLUDERS = 4
 
-# level -> (how many occluders (inclusive range), apparent half-size as a fraction of the distance to the camera)
+# The occlusion levels, the one list of them: level -> (how many occluders (inclusive range), apparent half-size as
+# a fraction of the distance to the camera)
 _LEVELS = {
     "none": ((0, 0), (0.0, 0.0)),
     "low": ((1, 2), (0.05, 0.09)),
     "high": ((3, 4), (0.08, 0.14)),
 }
+OCCLUSION_LEVELS: tuple[str, ...] = tuple(_LEVELS)
+DEFAULT_OCCLUSION = "none"  # the original benchmark has no occluders; "low"/"high" are the harder conditions
 _PARK = np.array([0.0, 0.0, -5.0])
 
 

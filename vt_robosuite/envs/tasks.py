@@ -1,14 +1,14 @@
-"""Import every robosuite task class, registering them with robosuite (``robosuite.make("VTDoorOpen", ...)``).
+"""Import every robosuite task class of the registry, registering them with robosuite
+(``robosuite.make("VTDoorOpen", ...)``).
 
 robosuite registers environment classes through its metaclass when they are defined, so importing this module is
 all it takes: ``import vt_robosuite.envs.tasks; robosuite.make("VTPush", ...)``.
 """
 
-from vt_robosuite.envs.door_open import VTDoorOpen
-from vt_robosuite.envs.peg_insertion import VTPegInsertion
-from vt_robosuite.envs.pick import VTPick
-from vt_robosuite.envs.push import VTPush
+from vt_robosuite.envs.registration import TASKS, load
 
-ROBOSUITE_NAMES = {"Push-v0": "VTPush", "DoorOpen-v0": "VTDoorOpen", "Pick-v0": "VTPick", "PegInsertion-v0": "VTPegInsertion"}
+#: robosuite class name -> class, for every robosuite task of ``registration.TASKS``
+ROBOSUITE_CLASSES = {spec.robosuite_class.rpartition(":")[2]: load(spec.robosuite_class)
+                     for spec in TASKS.values() if spec.robosuite_class}
 
-__all__ = ["VTDoorOpen", "VTPegInsertion", "VTPick", "VTPush", "ROBOSUITE_NAMES"]
+__all__ = ["ROBOSUITE_CLASSES"]

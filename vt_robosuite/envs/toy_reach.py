@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from vt_robosuite.envs.registration import CONTROL_FREQ, TASK_DESCRIPTIONS
+from vt_robosuite.envs.registration import CONTROL_FREQ, task_description
 
 ARENA = 1.0  # the probe and the goal live in [-ARENA, ARENA]^2
 BACKGROUND = np.array([30, 30, 40], dtype=np.uint8)
@@ -45,7 +45,7 @@ class ToyReachEnv(gym.Env):
         self.contact_force, self.contact_bonus, self.force_noise = contact_force, contact_bonus, force_noise
         self.random_start = random_start
         self.render_mode = render_mode
-        self.task = self.task_description = TASK_DESCRIPTIONS["ToyReach-v0"]  # what LeRobot's evaluation reads
+        self.task = self.task_description = task_description("ToyReach-v0")  # what LeRobot's evaluation reads
         self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
         self.observation_space = spaces.Dict({
             "pixels": spaces.Box(0, 255, (camera_size, camera_size, 3), dtype=np.uint8),
