@@ -60,7 +60,8 @@ def bench_task(task_id: str, steps: int, warmup: int = 20, seed: int = 0) -> flo
 def bench_robosuite_door(steps: int, warmup: int = 5, seed: int = 0) -> float:
     import robosuite
 
-    from vt_robosuite.envs.base import CONTROL_FREQ, osc_position_config
+    from vt_robosuite.envs.controller import osc_position_config
+    from vt_robosuite.envs.registration import CONTROL_FREQ
 
     env = robosuite.make(
         "Door",

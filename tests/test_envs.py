@@ -393,7 +393,7 @@ def _inside(task, tol=0.005):
     ],
 )
 def test_unit_action_moves_six_cm_and_stays_in_the_box(task_id, corner, moves):
-    from vt_robosuite.envs.base import ACTION_STEP
+    from vt_robosuite.envs.controller import ACTION_STEP
 
     e = vt_robosuite.make(task_id, occlusion="none")
     try:
@@ -413,7 +413,7 @@ def test_unit_action_moves_six_cm_and_stays_in_the_box(task_id, corner, moves):
 
 
 def test_box_clips_the_commanded_target():
-    from vt_robosuite.envs.base import ACTION_STEP
+    from vt_robosuite.envs.controller import ACTION_STEP
 
     e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
     try:
@@ -437,14 +437,14 @@ def test_box_clips_the_commanded_target():
 def test_fast_controller_matches_robosuite():
     """The inner physics steps (all but the first of each control step) use a compiled copy of robosuite's OSC:
     same torques as robosuite's controller."""
-    from vt_robosuite.envs.base import _FastOSC
+    from vt_robosuite.envs.controller import FastOSC
 
     e = vt_robosuite.make("DoorOpen-v0", occlusion="none")
     try:
         task = e.unwrapped.sim_env
         e.reset(seed=0)
         robot = task.robots[0]
-        fast = _FastOSC(task)
+        fast = FastOSC(task)
         rng = np.random.default_rng(0)
         for _ in range(20):
             e.step(rng.uniform(-1, 1, 3).astype(np.float32))

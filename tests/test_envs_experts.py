@@ -74,6 +74,6 @@ def test_expert_works_on_the_robosuite_task_too():
 
 def test_expert_action_scale_is_the_envs():
     from vt_robosuite.envs import experts
-    from vt_robosuite.envs.base import ACTION_STEP
+    from vt_robosuite.envs.controller import ACTION_STEP
 
     assert experts.ACTION_STEP == ACTION_STEP

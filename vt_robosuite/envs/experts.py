@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-ACTION_STEP = 0.06  # m of target offset per unit action (vt_robosuite.envs.base.ACTION_STEP; a test checks)
+ACTION_STEP = 0.06  # m of target offset per unit action (vt_robosuite.envs.controller.ACTION_STEP; a test checks)
 
 
 def _task_of(env):

@@ -24,9 +24,9 @@ import numpy as np
 from robosuite.models.objects import BoxObject
 from robosuite.utils.placement_samplers import UniformRandomSampler
 
-from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
-
-from vt_robosuite.envs.base import ACTION_STEP
+from vt_robosuite.envs.base import SUCCESS_BONUS, VTManipulationEnv
+from vt_robosuite.envs.controller import ACTION_STEP
+from vt_robosuite.envs.objects import FreeBox
 
 LIFT_THRESHOLD = 0.05
 HALF_RANGE = (0.018, 0.026)

@@ -23,7 +23,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from robosuite.models.objects import BoxObject
 
-from vt_robosuite.envs.base import SUCCESS_BONUS, FreeBox, VTManipulationEnv
+from vt_robosuite.envs.base import SUCCESS_BONUS, VTManipulationEnv
+from vt_robosuite.envs.objects import FreeBox
 
 CUBE_HALF = 0.025
 SUCCESS_RADIUS = 0.077

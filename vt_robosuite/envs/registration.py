@@ -20,8 +20,9 @@ NAMESPACE = "vt_robosuite"
 MAX_EPISODE_STEPS = 200
 #: every robosuite task steps at this rate (Hz): one action, one observation, one recorded frame per step
 CONTROL_FREQ = 5
-#: physics-rate wrench samples per control step of the robosuite tasks (``base.WRENCH_SAMPLES``)
-_K = 25
+#: K: wrist wrench samples per control step of the robosuite tasks (``wrench_history`` rows), spread evenly over
+#: the physics steps (envs/base.py)
+WRENCH_SAMPLES = 25
 _GYM_ROBOSUITE = "vt_robosuite.envs.gym_env:VTRobosuiteEnv"
 
 
@@ -34,7 +35,7 @@ class TaskSpec:
     description: str  # the instruction: the env's `task` / `task_description`, recorded frames' `task`
     action_dim: int
     camera_size: int = 84
-    wrench_history_len: int = _K
+    wrench_history_len: int = WRENCH_SAMPLES
     max_episode_steps: int = MAX_EPISODE_STEPS
     kwargs: dict = field(default_factory=dict)  # passed by gym.make to the entry point
     robosuite_class: str | None = None  # "module:Class" of a robosuite task (None: not a robosuite task)

@@ -4,7 +4,8 @@ robosuite's default offscreen pipeline renders an 84x84 camera at ~15-19 frames/
 shadow map, 4x MSAA, a 640x480 offscreen buffer and the Panda's 350k-vertex visual meshes. ``FastCamera`` renders the
 same scene through its own ``mujoco.Renderer`` sized to the camera, with no shadow map, no MSAA, no reflections and no
 skybox, and draws the robot with its (low-poly) collision meshes coloured like the visual ones
-(see ``base.ROBOT_PROXY_GROUP``), so the picture stays a faithful view of the scene at ~10x the speed.
+(``show_light_robot``), so the picture stays a faithful view of the scene at ~10x the speed. Static scenery the task
+camera cannot see is moved out of the observation's geom groups once (``cull_offview_scenery``).
 """
 
 from __future__ import annotations
@@ -27,14 +28,82 @@ def _close_all() -> None:
         except Exception:  # noqa: BLE001 - best effort at exit
             pass
 
-# Geom groups (see base.py for who lives where):
+# Geom groups:
 #   0: collision geoms of the scene (not drawn), 1: visual geoms of the scene, occluders, markers,
 #   2: robot collision geoms, recoloured: the light robot drawn in observations,
 #   3: robot visual meshes (heavy; drawn only in `render()` frames for videos),
 #   4: static scenery outside the task camera's view (drawn only in `render()` frames).
+ROBOT_PROXY_GROUP = 2
+ROBOT_VISUAL_GROUP = 3
+OFFVIEW_GROUP = 4
 HIDDEN_GROUP = 5  # never drawn
-OBS_GROUPS = (1, 2)
-VIDEO_GROUPS = (1, 3, 4)
+OBS_GROUPS = (1, ROBOT_PROXY_GROUP)
+VIDEO_GROUPS = (1, ROBOT_VISUAL_GROUP, OFFVIEW_GROUP)
+# Colours for the robot's collision meshes when they stand in for the visual meshes in observations.
+_PANDA_WHITE = np.array([0.92, 0.92, 0.92, 1.0])
+_PANDA_DARK = np.array([0.25, 0.25, 0.27, 1.0])
+
+
+def lookat_quat(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """MuJoCo camera quaternion (w, x, y, z) looking from ``pos`` at ``target`` (camera -z forward, +y up)."""
+    pos, target, up = (np.asarray(v, dtype=float) for v in (pos, target, up))
+    fwd = target - pos
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, up)
+    right /= np.linalg.norm(right)
+    cam_up = np.cross(right, fwd)
+    mat = np.stack([right, cam_up, -fwd], axis=1)  # columns: camera x, y, z in world
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, mat.reshape(-1))
+    return quat
+
+
+def show_light_robot(model, robot_geoms) -> np.ndarray:
+    """Move the robot's heavy visual meshes to ROBOT_VISUAL_GROUP and show its collision meshes, coloured like a
+    Panda, in ROBOT_PROXY_GROUP instead; anything else left in that group (robosuite's eef-target markers) is never
+    drawn. Returns the proxy geoms (moving: ``FastCamera`` culls them per frame)."""
+    m = model
+    robot = set(np.asarray(robot_geoms).tolist())
+    for g in robot:
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0:
+            m.geom_group[g] = ROBOT_VISUAL_GROUP
+            continue
+        m.geom_group[g] = ROBOT_PROXY_GROUP
+        dark = "finger" in name or "pad" in name or "mount0_" in name or "link7" in name  # dark on a real Panda
+        m.geom_rgba[g] = _PANDA_DARK if dark else _PANDA_WHITE
+    for g in range(m.ngeom):
+        if m.geom_group[g] == ROBOT_PROXY_GROUP and g not in robot:
+            m.geom_group[g] = HIDDEN_GROUP
+    return np.array([g for g in range(m.ngeom) if m.geom_group[g] == ROBOT_PROXY_GROUP], dtype=np.int64)
+
+
+def cull_offview_scenery(model, data, camera: str, keep, table_top_z: float) -> None:
+    """Static visual geoms (group 1, welded to the world) whose bounding sphere lies outside ``camera``'s frustum
+    go to OFFVIEW_GROUP: they could not appear in observations but each still costs a draw call on a software
+    renderer. ``keep``: geoms to leave where they are (occluders, which move); the table's legs count as unseen
+    from a camera above the table top."""
+    m, d = model, data
+    mujoco.mj_kinematics(m, d)
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    p, R = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
+    t = np.tan(np.deg2rad(m.cam_fovy[cam]) / 2)
+    norm = np.sqrt(1 + t * t)
+    keep = set(np.asarray(keep).tolist())
+    for g in range(m.ngeom):
+        if m.geom_group[g] != 1 or g in keep or m.body_weldid[m.geom_bodyid[g]] != 0:
+            continue
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if name.startswith("table_leg") and p[2] > table_top_z:
+            m.geom_group[g] = OFFVIEW_GROUP  # under the table top, seen from above
+            continue
+        v = R.T @ (d.geom_xpos[g] - p)
+        r = m.geom_rbound[g]
+        depth = -v[2]
+        if depth < -r or any((s * v[k] - t * depth) / norm > r for k in (0, 1) for s in (1, -1)):
+            m.geom_group[g] = OFFVIEW_GROUP
 
 
 def _scene_option(groups) -> mujoco.MjvOption:
