@@ -239,10 +239,10 @@ def test_compare_draws_the_grid_plot_and_table(tmp_path):
 
 
 def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):
-    from vt_robosuite.app import trainer
+    from vt_robosuite.app import report
 
     ages = iter(range(0, 10_000, 1))  # one "second" per check: the budget runs out after ~30 env steps
-    monkeypatch.setattr(trainer, "process_age_s", lambda: float(next(ages)))
+    monkeypatch.setattr(report, "process_age_s", lambda: float(next(ages)))
     run_dir = tmp_path / "budget"
     assert train("--out", str(run_dir), "--steps", "300", *SETS, "--set", "video=false",
                  "--set", "time_budget_s=50") == 0

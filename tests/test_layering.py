@@ -30,6 +30,11 @@ def test_import_direction(module, forbidden):
     [
         # the cards say what a policy or dataset is, from local files; moving files is hub.py's (which imports them)
         ("vt_robosuite.app.cards", {"vt_robosuite.app.hub", "vt_robosuite.app.trainer", "torch"}),
+        # a run's report and its resumable state are the trainer's parts, not the other way round
+        ("vt_robosuite.app.report", {"vt_robosuite.app.trainer", "torch"}),
+        ("vt_robosuite.app.run_state", {"vt_robosuite.app.trainer"}),
+        # the env's parts (controller, wrist readout, rendering, objects) know no learning code
+        ("vt_robosuite.envs.base", {"torch", "vt_slac", "lerobot", "vt_robosuite.app"}),
         ("vt_robosuite.app.repo_ids", {"vt_robosuite.app.hub", "vt_robosuite.app.cards", "torch"}),
         # the LeRobot env type needs nothing of the policy
         ("vt_robosuite.lerobot_env", {"vt_slac", "lerobot_policy_vt_slac"}),

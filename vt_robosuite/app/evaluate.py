@@ -57,7 +57,7 @@ def resolve_policy_dir(path_or_id: str, revision: str | None = None) -> tuple[Pa
 
 
 def _run(args: argparse.Namespace) -> int:
-    from vt_robosuite.app import rollout
+    from vt_robosuite.app import report, rollout
     from vt_robosuite.app.policy_io import load_pretrained_policy
     from vt_robosuite.app.tasks import make_env, resolve_task
 
@@ -90,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
     low, high = summary.success_ci95
     result = {"policy": str(args.policy_path), "policy_dir": str(policy_dir), "task": task,
               "encoder": slac.config.encoder, "occlusion": args.occlusion or "default", "seed": args.seed,
-              **summary.as_dict()}
+              **summary.as_dict(), "hardware": report.hardware(args.device)}
     out = args.json or Path(f"eval-{task}-{args.occlusion or 'default'}-s{args.seed}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))

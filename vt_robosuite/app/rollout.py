@@ -45,7 +45,7 @@ def summarize(episodes: list[Episode]) -> EvalSummary:
 
 def make_history(slac):
     """The learning core's observation history for `slac` (last S frames, last S-1 actions)."""
-    from vt_slac.algorithm import ObservationHistory
+    from vt_slac.history import ObservationHistory
 
     return ObservationHistory(slac.config.seq_len, slac.action_dim)
 

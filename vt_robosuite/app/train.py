@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vt_robosuite.app.trainer import mark_command_start
+    from vt_robosuite.app.report import mark_command_start
 
     mark_command_start()  # the time budget counts from here (imports and env creation included)
     return _run(args)  # usage, checkpoint and Hub errors become exit codes in cli.main

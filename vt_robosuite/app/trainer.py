@@ -1,5 +1,6 @@
 """The online SLAC loop: random collection, model pre-training, then env steps alternating with updates, periodic
-evaluation, checkpoints that resume the same run, and the run's curve and video at the end."""
+evaluation, checkpoints that resume the same run, and the run's curve and video at the end. What a checkpoint
+carries besides weights and replay is ``run_state``'s; the files a run leaves for people are ``report``'s."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import json
 import random
 import signal
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -15,27 +16,11 @@ import numpy as np
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app import rollout
 from vt_robosuite.app.demos import collect_expert_demos, load_dataset_demos, parse_demos, resolve_dataset
-from vt_robosuite.app.metrics import RunLogger, read_csv
+from vt_robosuite.app import report
+from vt_robosuite.app.metrics import RunLogger
 from vt_robosuite.app.run_config import RunConfig
+from vt_robosuite.app.run_state import STATE_VERSION, Counters, capture_rng, check_resume_fits, restore_rng
 from vt_robosuite.app.tasks import make_env
-
-STATE_VERSION = 1
-BASELINE_FILE = "baseline.json"
-SUMMARY_FILE = "summary.json"
-CURVE_FILE = "curve.png"
-VIDEO_FILE = "eval_episode.mp4"
-
-
-@dataclass
-class Counters:
-    env_steps: int = 0
-    episodes: int = 0  # completed training episodes (an episode cut by a resume is not counted)
-    model_updates: int = 0  # including pre-training
-    actor_critic_updates: int = 0
-    pretrain_updates: int = 0
-    evaluations: int = 0
-    wall_time_s: float = 0.0  # summed over every session of this run
-    sessions: int = 0
 
 
 def eval_seed(config: RunConfig) -> int:
@@ -73,7 +58,7 @@ class Trainer:
                 self._start_from(init)
         else:
             self.slac = resume.slac.to(self.device)
-            self._check_matches(resume, action_dim, history_len)
+            check_resume_fits(resume, config, action_dim, history_len)
         from vt_slac.replay import SequenceReplay
 
         # the replay's own torch generator draws the windows; its state is part of state_dict (exact resume)
@@ -112,34 +97,11 @@ class Trainer:
         optimizers. `vt-slac train` has checked that the policy fits the task."""
         self.slac.load_state_dict(policy.state_dict())
 
-    def _check_matches(self, resume: ckpt.LoadedCheckpoint, action_dim: int, history_len: int) -> None:
-        stored = resume.slac.config
-        path = resume.path / ckpt.POLICY_DIR / "config.json"
-        if getattr(stored, "encoder", self.config.encoder) != self.config.encoder:
-            raise ckpt.CheckpointError(f"{path} holds encoder {stored.encoder!r} but the run uses "
-                                       f"{self.config.encoder!r}")
-        if asdict(stored) != asdict(self.config.slac_config()):
-            diff = {k: (v, getattr(self.config.slac_config(), k)) for k, v in asdict(stored).items()
-                    if v != getattr(self.config.slac_config(), k)}
-            raise ckpt.CheckpointError(f"{path} does not match the run's config (checkpoint, run): {diff}")
-        built = (resume.slac.action_dim, resume.slac.wrench_history_len)
-        if built != (action_dim, history_len):
-            raise ckpt.CheckpointError(f"{path} was built for action_dim, wrench_history_len = {built}; task {self.config.task} "
-                                       f"has action_dim={action_dim}, wrench_history_len={history_len}")
-        state = resume.trainer_state
-        if state.get("task") != self.config.task or state.get("encoder") != self.config.encoder:
-            raise ckpt.CheckpointError(f"{resume.path / ckpt.TRAINER_STATE} is from task {state.get('task')!r} / "
-                                       f"encoder {state.get('encoder')!r}, the run is {self.config.task!r} / "
-                                       f"{self.config.encoder!r}")
+    def _envs(self) -> dict:
+        return {"train_env": self.env, "eval_env": self.eval_env}
 
     def trainer_state(self) -> dict:
-        import torch
-
-        rng = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
-               "actions": self.action_rng.bit_generator.state,
-               "train_env": _env_rng_state(self.env), "eval_env": _env_rng_state(self.eval_env)}
-        if torch.cuda.is_available():
-            rng["cuda"] = torch.cuda.get_rng_state_all()
+        rng = capture_rng(self.action_rng, self._envs())
         return {
             "version": STATE_VERSION, "task": self.config.task, "encoder": self.config.encoder,
             "counters": asdict(self.counters), "baseline": self.baseline, "last_eval": self.last_eval,
@@ -148,8 +110,6 @@ class Trainer:
         }
 
     def _restore(self, resume: ckpt.LoadedCheckpoint) -> None:
-        import torch
-
         state = resume.trainer_state
         self.counters = Counters(**state["counters"])
         self.baseline, self.last_eval = state["baseline"], state["last_eval"]
@@ -157,15 +117,7 @@ class Trainer:
             if name not in state["optimizers"]:
                 raise ckpt.CheckpointError(f"{resume.path / ckpt.TRAINER_STATE} has no state for optimizer {name!r}")
             opt.load_state_dict(state["optimizers"][name])
-        rng = state["rng"]
-        random.setstate(rng["python"])
-        np.random.set_state(rng["numpy"])
-        torch.set_rng_state(rng["torch"])
-        if "cuda" in rng and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(rng["cuda"])
-        self.action_rng.bit_generator.state = rng["actions"]
-        _set_env_rng_state(self.env, rng["train_env"])
-        _set_env_rng_state(self.eval_env, rng["eval_env"])
+        restore_rng(state["rng"], self.action_rng, self._envs())
         if resume.replay_state is None:
             raise ckpt.CheckpointError(f"{resume.path / ckpt.REPLAY} is missing: cannot resume without the replay")
         self.replay.load_state_dict(resume.replay_state)
@@ -258,7 +210,7 @@ class Trainer:
         summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config),
                                           action_seed=self.config.seed + 7)
         self.baseline = summary.as_dict()
-        (self.run_dir / BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
+        (self.run_dir / report.BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
         self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
         self._print(f"random policy: success {summary.success_rate:.2f}, return {summary.return_mean:.2f} "
                     f"over {summary.episodes} episodes")
@@ -309,7 +261,7 @@ class Trainer:
         if budget is None:
             return False
         reserve = 2 * self._last_eval_seconds + 20.0
-        return process_age_s() + reserve > budget
+        return report.process_age_s() + reserve > budget
 
     def _loop(self) -> None:
         s, c = self.schedule, self.counters
@@ -442,11 +394,11 @@ class Trainer:
         self._sync_wall_time()
         summary = {"run_dir": str(self.run_dir), "task": self.config.task, "encoder": self.config.encoder,
                    "seed": self.config.seed, "counters": asdict(c), "final_eval": self.last_eval,
-                   "random_baseline": self.baseline, "parameters": count_parameters(self.slac),
+                   "random_baseline": self.baseline, "parameters": report.count_parameters(self.slac),
                    "target_env_steps": self.schedule.total_env_steps, "stopped_by_time_budget": self.stopped_by_budget,
-                   "process_wall_time_s": round(process_age_s(), 1), "hardware": hardware(self.device),
+                   "process_wall_time_s": round(report.process_age_s(), 1), "hardware": report.hardware(self.device),
                    "video": str(video) if video else None}
-        (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+        (self.run_dir / report.SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
                     f"{self.last_eval['success_rate']:.2f} (random {self.baseline['success_rate']:.2f}); "
                     f"run folder {self.run_dir}")
@@ -455,16 +407,11 @@ class Trainer:
     def _record_video(self) -> Path | None:
         self._bar.set_description("recording video")
         return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config),
-                                            self.run_dir / VIDEO_FILE, camera_size=self.schedule.camera_size)[1]
+                                            self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size)[1]
 
     def _write_curve(self) -> None:
-        from vt_robosuite.app.plots import plot_run_curve
-
-        rows = read_csv(self.run_dir / "metrics.csv")
-        if rows:
-            title = f"{self.config.task} / {self.config.encoder} / seed {self.config.seed} ({self.config.preset})"
-            train_rows = read_csv(self.run_dir / "train_episodes.csv")
-            plot_run_curve(rows, self.baseline, self.run_dir / CURVE_FILE, title, train_rows)
+        c = self.config
+        report.write_curve(self.run_dir, self.baseline, f"{c.task} / {c.encoder} / seed {c.seed} ({c.preset})")
 
     # --- progress ------------------------------------------------------------------------------------------------
 
@@ -498,57 +445,3 @@ class Trainer:
 
 def _floats(values: dict) -> dict:
     return {k: float(v) for k, v in (values or {}).items() if np.ndim(v) == 0}
-
-
-def hardware(device: str) -> str:
-    import os
-    import platform
-
-    import torch
-
-    cpu = platform.machine()
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    text = f"{cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}"
-    if device.startswith("cuda"):
-        text += f", {torch.cuda.get_device_name(torch.device(device))}"
-    return text
-
-
-#: when the running `vt-slac train` command started (``mark_command_start``); None: the process start counts
-COMMAND_START: float | None = None
-
-
-def mark_command_start() -> None:
-    """Called by `vt-slac train` first thing: its time budget and wall clock count from here, so that a command run
-    inside a long-lived process (a test, a notebook) gets its whole budget."""
-    global COMMAND_START
-    COMMAND_START = time.time()
-
-
-def process_age_s() -> float:
-    """Seconds since this `vt-slac train` command started (imports and env creation included), or since the
-    process started when no command marked its start."""
-    if COMMAND_START is not None:
-        return time.time() - COMMAND_START
-    import psutil
-
-    return time.time() - psutil.Process().create_time()
-
-
-def count_parameters(module) -> int:
-    return int(sum(p.numel() for p in module.parameters()))
-
-
-def _env_rng_state(env):
-    try:
-        return env.unwrapped.np_random.bit_generator.state
-    except AttributeError:
-        return None
-
-
-def _set_env_rng_state(env, state) -> None:
-    if state is not None:
-        env.unwrapped.np_random.bit_generator.state = state

@@ -1,0 +1,67 @@
+"""What a run leaves for people to read: the files' names, the curve beside the random level, the hardware line, the
+parameter count, and the command's clock. `vt-slac train` writes them at the end of a run; `vt-slac eval` adds the
+hardware line to its result."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from vt_robosuite.app.metrics import EVAL_CSV, TRAIN_CSV, read_csv
+
+BASELINE_FILE = "baseline.json"  # the random policy's evaluation, measured at the start of the run
+SUMMARY_FILE = "summary.json"  # counters, final evaluation, random baseline, hardware: written by a finished run
+CURVE_FILE = "curve.png"
+VIDEO_FILE = "eval_episode.mp4"
+
+
+def write_curve(run_dir: Path, baseline: dict | None, title: str) -> None:
+    """The run's learning curve (metrics.csv) beside the random level and the training episodes, as curve.png."""
+    from vt_robosuite.app.plots import plot_run_curve
+
+    rows = read_csv(run_dir / EVAL_CSV)
+    if rows:
+        plot_run_curve(rows, baseline, run_dir / CURVE_FILE, title, read_csv(run_dir / TRAIN_CSV))
+
+
+def hardware(device: str) -> str:
+    """One line: the CPU model, its cores and torch's threads, and the GPU when ``device`` is one."""
+    import os
+    import platform
+
+    import torch
+
+    cpu = platform.machine()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    text = f"{cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}"
+    if device.startswith("cuda"):
+        text += f", {torch.cuda.get_device_name(torch.device(device))}"
+    return text
+
+
+def count_parameters(module) -> int:
+    return int(sum(p.numel() for p in module.parameters()))
+
+
+#: when the running `vt-slac train` command started (``mark_command_start``); None: the process start counts
+COMMAND_START: float | None = None
+
+
+def mark_command_start() -> None:
+    """Called by `vt-slac train` first thing: its time budget and wall clock count from here, so that a command run
+    inside a long-lived process (a test, a notebook) gets its whole budget."""
+    global COMMAND_START
+    COMMAND_START = time.time()
+
+
+def process_age_s() -> float:
+    """Seconds since this `vt-slac train` command started (imports and env creation included), or since the
+    process started when no command marked its start."""
+    if COMMAND_START is not None:
+        return time.time() - COMMAND_START
+    import psutil
+
+    return time.time() - psutil.Process().create_time()
