@@ -143,7 +143,7 @@ def test_bad_use_raises_clear_errors():
 
 
 def test_start_padding_gives_windows_of_short_episodes_padded_as_the_actor_sees_them():
-    from vt_slac.algorithm import ObservationHistory
+    from vt_slac.history import ObservationHistory
 
     rng = np.random.default_rng(0)
     padding = S - 1  # SlacConfig.replay_start_padding

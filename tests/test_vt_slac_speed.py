@@ -31,7 +31,8 @@ import torch
 
 from vt_slac import ENCODERS, SLAC
 from vt_slac import constants as C
-from vt_slac.algorithm import computes_bf16_natively, windows
+from vt_slac.algorithm import windows
+from vt_slac.precision import computes_bf16_natively
 from vt_slac.encoders import vtt
 from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.encoders.vtt import explicit_attention

@@ -26,7 +26,9 @@ from safetensors.torch import load_file
 
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, TERMINATED, VTSlacConfig
 from vt_slac import constants as C
-from vt_slac.algorithm import SLAC, ObservationHistory, check_finite
+from vt_slac.algorithm import SLAC
+from vt_slac.checks import check_finite
+from vt_slac.history import ObservationHistory
 
 
 class CheckpointMismatchError(RuntimeError):

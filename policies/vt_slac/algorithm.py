@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import functools
 import math
 
 import numpy as np
@@ -26,102 +25,13 @@ from torch import nn
 
 from vt_slac import constants as C
 from vt_slac.actor_critic import Actor, TwinCritic
+from vt_slac.checks import check_finite, validate_batch
 from vt_slac.config import SlacConfig
 from vt_slac.encoders import contact_labels, make_encoder
+from vt_slac.history import ObservationHistory
 from vt_slac.latent_model import LatentModel, fixed_std_gaussian_nll_sum, gaussian_kl, gaussian_nll
+from vt_slac.precision import PRECISIONS, computes_bf16_natively
 from vt_slac.replay import SequenceReplay
-
-
-# --- input checks --------------------------------------------------------------------------------------------
-def validate_batch(batch: dict, image_size: int, action_dim: int, wrench_history_len: int,
-                   min_frames: int) -> None:
-    """Shapes, dtypes and finiteness of a batch; errors name the tensor and the expected shape."""
-    missing = [k for k in C.BATCH_KEYS if k not in batch]
-    if missing:
-        raise KeyError(f"batch is missing {missing}; a SLAC batch has keys {list(C.BATCH_KEYS)}")
-    for key in C.BATCH_KEYS:
-        if not isinstance(batch[key], torch.Tensor):
-            raise TypeError(f"batch[{key!r}] is a {type(batch[key]).__name__}, expected a torch.Tensor")
-    images = batch[C.IMAGES]
-    if images.ndim != 5 or images.shape[2:] != (3, image_size, image_size):
-        raise ValueError(f"batch['images'] has shape {tuple(images.shape)}, expected (B, T, 3, {image_size}, "
-                         f"{image_size})")
-    if images.dtype != torch.uint8:
-        raise TypeError(f"batch['images'] has dtype {images.dtype}, expected torch.uint8 (raw pixels 0..255)")
-    b, t = images.shape[:2]
-    if t < min_frames:
-        raise ValueError(f"batch['images'] has {t} frames, expected at least seq_len + 1 = {min_frames}")
-    expected = {
-        C.WRENCH: (b, t, 6), C.WRENCH_HISTORY: (b, t, wrench_history_len, 6), C.ACTIONS: (b, t - 1, action_dim),
-        C.REWARDS: (b, t - 1, 1), C.DONES: (b, t - 1, 1),
-    }
-    for key, shape in expected.items():
-        value = batch[key]
-        if tuple(value.shape) != shape:
-            raise ValueError(f"batch[{key!r}] has shape {tuple(value.shape)}, expected {shape}")
-        if key != C.DONES and value.dtype != torch.float32:
-            raise TypeError(f"batch[{key!r}] has dtype {value.dtype}, expected torch.float32")
-        if key != C.DONES and not torch.isfinite(value).all():
-            raise ValueError(f"batch[{key!r}] {shape} contains NaN or inf")
-
-
-def check_finite(losses: dict[str, torch.Tensor], step: int) -> None:
-    """Stop before an optimizer step would write NaN/inf into the weights."""
-    values = torch.stack([v.detach().float() for v in losses.values()])
-    if not torch.isfinite(values).all():
-        bad = [name for name, v in zip(losses, values.tolist()) if not math.isfinite(v)]
-        raise FloatingPointError(f"SLAC update {step}: loss {', '.join(bad)} is not finite "
-                                 f"({ {k: float(v) for k, v in zip(losses, values.tolist())} }); no weight was "
-                                 f"changed by this step")
-
-
-# --- acting ------------------------------------------------------------------------------------------------
-class ObservationHistory:
-    """The actor's input while acting: the last S frames and the last S-1 actions.
-
-    At an episode start the history is zero-padded: S-1 all-zero frames and actions, then the reset frame, as
-    the actor meets windows from the first steps of episodes the same way in training.
-    """
-
-    def __init__(self, seq_len: int, action_dim: int):
-        self.seq_len, self.action_dim = seq_len, action_dim
-        self.images: np.ndarray | None = None  # (S, 3, H, W) uint8
-
-    def reset(self, obs: dict) -> None:
-        pixels = np.asarray(obs[C.OBS_PIXELS])
-        history = np.asarray(obs[C.OBS_WRENCH_HISTORY], dtype=np.float32)
-        if pixels.ndim != 3 or pixels.shape[2] != 3 or pixels.dtype != np.uint8:
-            raise ValueError(f"obs['pixels'] has shape {pixels.shape} dtype {pixels.dtype}, expected (H, W, 3) uint8")
-        s = self.seq_len
-        self.images = np.zeros((s, 3, *pixels.shape[:2]), dtype=np.uint8)
-        self.wrench = np.zeros((s, 6), dtype=np.float32)
-        self.wrench_history = np.zeros((s, *history.shape), dtype=np.float32)
-        self.actions = np.zeros((s - 1, self.action_dim), dtype=np.float32)
-        self._put(obs)
-
-    def _put(self, obs: dict) -> None:
-        self.images[-1] = np.asarray(obs[C.OBS_PIXELS]).transpose(2, 0, 1)
-        self.wrench[-1] = obs[C.OBS_WRENCH]
-        self.wrench_history[-1] = obs[C.OBS_WRENCH_HISTORY]
-
-    def append(self, action, obs: dict) -> None:
-        if self.images is None:
-            raise RuntimeError("ObservationHistory.append before reset(obs)")
-        for array in (self.images, self.wrench, self.wrench_history, self.actions):
-            array[:-1] = array[1:].copy()
-        self.actions[-1] = action
-        self._put(obs)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """(S, ...) frames and (S-1, A) actions (the history's own buffers, not copies)."""
-        if self.images is None:
-            raise RuntimeError("ObservationHistory used before reset(obs)")
-        return {C.IMAGES: self.images, C.WRENCH: self.wrench, C.WRENCH_HISTORY: self.wrench_history,
-                C.ACTIONS: self.actions}
-
-    def tensors(self, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
-        """(1, S, ...) frames and (1, S-1, A) actions."""
-        return {k: torch.from_numpy(v).unsqueeze(0).to(device) for k, v in self.arrays().items()}
 
 
 # --- the algorithm -------------------------------------------------------------------------------------------
@@ -142,21 +52,6 @@ def frozen(module: nn.Module):
     finally:
         for p in params:
             p.requires_grad_(True)
-
-
-PRECISIONS = ("auto", "bf16", "fp32")
-
-
-@functools.lru_cache(maxsize=None)
-def computes_bf16_natively(device: torch.device) -> bool:
-    """Whether ``device`` has bfloat16 kernels for every op the encoders run. On the CPU that is oneDNN's own test
-    (AVX-512 or AMX): on an AVX2-only CPU oneDNN has no bf16 LSTM at all and its bf16 convolutions are reference
-    loops far slower than fp32."""
-    if device.type == "cuda":
-        return torch.cuda.is_bf16_supported()
-    if device.type == "cpu":
-        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    return False
 
 
 class SLAC(nn.Module):
