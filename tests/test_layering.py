@@ -36,6 +36,7 @@ def test_import_direction(module, forbidden):
         # the env's parts (controller, wrist readout, rendering, objects) know no learning code
         ("vt_robosuite.envs.base", {"torch", "vt_slac", "lerobot", "vt_robosuite.app"}),
         ("vt_robosuite.app.repo_ids", {"vt_robosuite.app.hub", "vt_robosuite.app.cards", "torch"}),
+        ("vt_robosuite.app.dataset_info", {"vt_robosuite.app.hub", "vt_robosuite.app.cards", "torch", "lerobot"}),
         # the LeRobot env type needs nothing of the policy
         ("vt_robosuite.lerobot_env", {"vt_slac", "lerobot_policy_vt_slac"}),
     ],

@@ -18,6 +18,7 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
+from vt_robosuite.app.dataset_info import dataset_tasks, read_dataset_info
 from vt_robosuite.app.repo_ids import is_hub_repo_id
 
 # The card templates are package data (vt_robosuite/app/hub_cards/), read through importlib.resources so that a
@@ -436,25 +437,6 @@ def lerobot_train_model_card(policy_config, dataset_repo_id: str | None, *, lice
 
 
 # --- dataset card -----------------------------------------------------------------------------------------------------
-
-
-def read_dataset_info(root: Path) -> dict:
-    """`meta/info.json` of a LeRobotDataset folder (fps, episodes, frames, features, codebase_version, ...)."""
-    path = Path(root) / "meta" / "info.json"
-    info = _read_json(path)
-    if info is None:
-        raise FileNotFoundError(f"{root} is not a LeRobotDataset folder: {path} is missing or unreadable")
-    return info
-
-
-def dataset_tasks(root: Path) -> list[str]:
-    """The task strings of a LeRobotDataset folder (`meta/tasks.parquet`), in index order; [] if unreadable."""
-    try:
-        import pandas as pd
-
-        return [str(t) for t in pd.read_parquet(Path(root) / "meta" / "tasks.parquet").index]
-    except Exception:  # an older layout or no tasks file: the card says "not reported"
-        return []
 
 
 def render_dataset_card(root: Path, repo_id: str, *, license: str = DEFAULT_LICENSE, task: str | None = None,

@@ -105,7 +105,7 @@ def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
     """Whether the dataset at ``root`` can seed a run of ``task`` at ``camera_size`` px: a LeRobotDataset of this
     task (its instruction), with episodes, the camera at the run's size and the task's wrench history and
     actions. Returns its number of episodes; a UsageError saying what differs otherwise."""
-    from vt_robosuite.app.cards import dataset_tasks, read_dataset_info
+    from vt_robosuite.app.dataset_info import dataset_tasks, read_dataset_info
     from vt_robosuite.envs.registration import task_spec
     from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY
 

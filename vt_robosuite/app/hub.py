@@ -28,10 +28,10 @@ from vt_robosuite.app.cards import (
     RUN_FILE,
     ModelCardFacts,
     collect_model_card_facts,
-    read_dataset_info,
     render_dataset_card,
     render_model_card,
 )
+from vt_robosuite.app.dataset_info import read_dataset_info
 from vt_robosuite.app.repo_ids import is_hub_repo_id
 
 # What `vt-slac push` uploads from a pretrained-policy folder (LeRobot's layout): the config, the weights, the

@@ -172,7 +172,7 @@ def record_command(args: argparse.Namespace) -> str:
 def check_replaceable(root: Path) -> None:
     """`--overwrite` replaces only what `record` itself writes: a LeRobotDataset folder (a `meta/info.json` in
     LeRobot's format) or an empty folder. Anything else is refused, untouched."""
-    from vt_robosuite.app.cards import read_dataset_info
+    from vt_robosuite.app.dataset_info import read_dataset_info
 
     if not root.is_dir():
         raise FileExistsError(f"--root {root} is a file, not a dataset folder; --overwrite only replaces a "
