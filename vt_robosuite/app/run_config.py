@@ -15,8 +15,6 @@ from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
 
 RUN_FILE = "run.json"
 FORMAT_VERSION = 1
-# SlacConfig field names that mean "input image side"; the env's camera_size is kept equal to it.
-IMAGE_SIZE_FIELDS = ("image_size", "camera_size", "image_side")
 
 
 @dataclass
@@ -59,10 +57,6 @@ def slac_defaults() -> dict[str, Any]:
     return asdict(SlacConfig())
 
 
-def _image_field(slac: dict) -> str | None:
-    return next((name for name in IMAGE_SIZE_FIELDS if name in slac), None)
-
-
 def build_run_config(
     task: str,
     encoder: str,
@@ -84,8 +78,7 @@ def build_run_config(
     if unknown:
         raise UsageError(f"preset {preset!r} overrides SlacConfig fields that do not exist: {sorted(unknown)}")
     slac.update(schedule.slac_overrides)
-    if "encoder" in slac:
-        slac["encoder"] = encoder
+    slac["encoder"] = encoder
     config = RunConfig(task, encoder, int(seed), preset, device, schedule, slac, wandb)
     user_set_image = apply_overrides(config, overrides)
     if init is not None:
@@ -93,12 +86,12 @@ def build_run_config(
         user_set_image = True
     if steps is not None:
         config.schedule.total_env_steps = steps
-    image_field = _image_field(config.slac)
-    if image_field:
-        if user_set_image:
-            config.schedule.camera_size = int(config.slac[image_field])
-        else:
-            config.slac[image_field] = config.schedule.camera_size
+    # the env's camera and the model's input are one size: --set image_size (or --init's policy) sets the camera,
+    # else the schedule's camera_size sets the model's
+    if user_set_image:
+        config.schedule.camera_size = int(config.slac["image_size"])
+    else:
+        config.slac["image_size"] = config.schedule.camera_size
     validate(config)
     return config
 
@@ -187,7 +180,7 @@ def apply_overrides(config: RunConfig, overrides: list[str]) -> bool:
             setattr(config.schedule, name, value)
         else:
             config.slac[name] = value
-            user_set_image |= name in IMAGE_SIZE_FIELDS
+            user_set_image |= name == "image_size"
     return user_set_image
 
 
