@@ -7,9 +7,12 @@ Measures, in one run:
   * robosuite's own ``Door`` with its default camera pipeline (``use_camera_obs=True``, ``agentview`` at 84x84,
     default offscreen renderer settings), the same OSC_POSITION controller and the same control rate (5 Hz;
     robosuite's own 2 ms physics step, so 100 physics steps per control step against our 50 of 4 ms);
-  * ``gymnasium.vector.AsyncVectorEnv`` of 2 DoorOpen envs, each worker pinned to its own core, against one env.
-Last line: one JSON object with the figures and the ratios; also written to results/env_throughput.json (with the
-commit, machine, library versions and command).
+  * ``gymnasium.vector.AsyncVectorEnv`` of 2 DoorOpen envs, each worker pinned to its own core, against one env;
+  * DoorOpen with the compiled OSC copy (``envs/controller.FastOSC``) on the physics steps within a control step,
+    against robosuite's own controller there (``robot.control(policy_step=False)``, the plain path it replaces),
+    alternating, medians of 3 runs each.
+Last line: one JSON object with the figures and the ratios; also appended as a line of results/env_throughput.jsonl
+(with the commit, machine, library versions, command and load average), beside the earlier runs.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from results_file import write_result
+from results_file import append_figures
 
 # The original PyBullet MiniTouch benchmark (as modified for the Visuo-Tactile Transformer), measured on this
 # 2-core machine when the issue was filed; quoted, not re-measured here.
@@ -91,6 +94,36 @@ def bench_robosuite_door(steps: int, warmup: int = 5, seed: int = 0) -> float:
     return steps / dt
 
 
+class _RobosuiteInnerSteps:
+    """Stands in for ``FastOSC``: robosuite's own controller on every physics step (the plain path)."""
+
+    def __init__(self, env):
+        self.robot = env.robots[0]
+        self.arm = self.robot.arms[0]
+        self._action = np.zeros(self.robot.action_dim)  # unused by robosuite when policy_step is False
+
+    def prepare(self) -> None:
+        pass
+
+    def __call__(self) -> None:
+        self.robot.control(self._action, policy_step=False)
+
+
+def bench_osc(steps: int, rounds: int = 3) -> tuple[float, float]:
+    """DoorOpen steps/s with the compiled OSC copy and with robosuite's controller, alternating; medians."""
+    from vt_robosuite.envs import base
+
+    compiled, plain = [], []
+    for _ in range(rounds):
+        compiled.append(bench_task("DoorOpen-v0", steps))
+        base.FastOSC, saved = _RobosuiteInnerSteps, base.FastOSC
+        try:
+            plain.append(bench_task("DoorOpen-v0", steps))
+        finally:
+            base.FastOSC = saved
+    return statistics.median(compiled), statistics.median(plain)
+
+
 def _make_pinned(task_id: str, core: int):
     def thunk():
         import vt_robosuite as vr
@@ -133,6 +166,7 @@ def main() -> None:
     p.add_argument("--core", type=int, default=0, help="core the single-process measurements are pinned to")
     p.add_argument("--tasks", nargs="*", default=list(vt_robosuite.TASK_IDS))
     p.add_argument("--no-vector", action="store_true")
+    p.add_argument("--no-osc", action="store_true", help="skip the compiled-OSC against robosuite's controller run")
     args = p.parse_args()
 
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
@@ -162,7 +196,15 @@ def main() -> None:
         out["vector2_speedup"] = round(vec / single, 2)
         print(f"AsyncVectorEnv(2) DoorOpen-v0: {vec:.1f} env steps/s = {out['vector2_speedup']:.2f}x one env "
               "(medians of 3 runs)", flush=True)
-    write_result("env_throughput", out)
+    if not args.no_osc:
+        _pin(args.core)
+        compiled, plain = bench_osc(args.steps)
+        out["osc_compiled_steps_per_s"] = round(compiled, 1)
+        out["osc_robosuite_steps_per_s"] = round(plain, 1)
+        out["osc_compiled_speedup"] = round(compiled / plain, 2)
+        print(f"DoorOpen-v0 with the compiled OSC copy: {compiled:.1f} steps/s, with robosuite's controller on "
+              f"every physics step: {plain:.1f} ({out['osc_compiled_speedup']:.2f}x, medians of 3)", flush=True)
+    print(f"appended to {append_figures('env_throughput', out)}")
     print(json.dumps(out))
 
 

@@ -74,6 +74,17 @@ def write_result(name: str, figures: dict) -> Path:
     return path
 
 
+def append_figures(name: str, figures: dict) -> Path:
+    """Append ``{"figures": ..., **environment(), load average}`` as one line of ``results/<name>.jsonl`` (a history:
+    each run's figures stay beside the earlier ones, on whatever machine they were measured); returns the path."""
+    RESULTS_DIR.mkdir(exist_ok=True)
+    path = RESULTS_DIR / f"{name}.jsonl"
+    record = {"figures": figures, **environment(), "load_average": round(os.getloadavg()[0], 2)}
+    with path.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+    return path
+
+
 def run_context() -> dict:
     """Taken when a timed run starts: the commit, the machine, the torch version, the command, and the 1-minute
     load average (the machine may be shared)."""
