@@ -205,3 +205,24 @@ def test_fusion_seed_is_the_published_model():
                                      dim=-1))
     torch.testing.assert_close(gated, ungated, rtol=1e-3, atol=1e-3)
     assert make_encoder("fusion_seed", SlacConfig(encoder="fusion_seed", image_size=64), K).conv.out_dim == 256
+
+
+def test_the_input_ablation_swaps_what_the_tactile_stream_reads():
+    """fusion_k1 reads only the end-of-step wrench (a history of one sample), concat_history the whole history:
+    changing the earlier samples of the history moves concat_history's features and leaves fusion_k1's alone."""
+    g = torch.Generator().manual_seed(0)
+    images, wrench, history = _inputs(2, 3, 32, g)
+    history[..., -1, :] = wrench  # the env's end-of-step wrench is the history's last row
+    earlier = history.clone()
+    earlier[..., :-1, :] += 30.0 * torch.randn(earlier[..., :-1, :].shape, generator=g)
+    for name, moves in (("fusion_k1", False), ("concat_history", True), ("fusion", True), ("concat", False)):
+        torch.manual_seed(0)
+        config = tiny_config(encoder=name)
+        encoder = make_encoder(name, config, K).eval()
+        with torch.no_grad():
+            before, after = encoder(images, wrench, history)[0], encoder(images, wrench, earlier)[0]
+        assert (not torch.allclose(before, after)) == moves, name
+    k1 = make_encoder("fusion_k1", tiny_config(encoder="fusion_k1"), K)
+    assert k1.lstm.input_size == 6  # fusion's own LSTM, run over one sample
+    wide = make_encoder("concat_history", tiny_config(encoder="concat_history"), K)
+    assert wide.tactile[0][0].in_features == 6 * K

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from vt_slac.config import SlacConfig
+from vt_slac.encoders.ablations import ConcatHistoryEncoder, FusionEndOfStepEncoder
 from vt_slac.encoders.base import VisuoTactileEncoder, contact_labels
 from vt_slac.encoders.concat import ConcatEncoder
 from vt_slac.encoders.fusion import FusionEncoder
@@ -15,6 +16,7 @@ from vt_slac.encoders.vtt import VTTEncoder
 REGISTRY: dict[str, type[VisuoTactileEncoder]] = {
     "fusion": FusionEncoder, "vtt": VTTEncoder, "poe": PoEEncoder, "concat": ConcatEncoder,
     "fusion_seed": FusionSeedEncoder,
+    "fusion_k1": FusionEndOfStepEncoder, "concat_history": ConcatHistoryEncoder,  # the input ablation
 }
 ENCODERS: tuple[str, ...] = tuple(REGISTRY)
 

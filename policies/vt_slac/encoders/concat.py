@@ -27,8 +27,8 @@ def mlp_head(in_dim: int, hidden_dim: int = 64) -> nn.Module:
     return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.LeakyReLU(LEAKY_SLOPE), nn.Linear(hidden_dim, 1))
 
 
-def tactile_mlp(out_dim: int) -> nn.Module:
-    return nn.Sequential(nn.Linear(6, out_dim), nn.Tanh(), nn.Linear(out_dim, out_dim), nn.LayerNorm(out_dim),
+def tactile_mlp(out_dim: int, in_dim: int = 6) -> nn.Module:
+    return nn.Sequential(nn.Linear(in_dim, out_dim), nn.Tanh(), nn.Linear(out_dim, out_dim), nn.LayerNorm(out_dim),
                          nn.LeakyReLU(LEAKY_SLOPE))
 
 
