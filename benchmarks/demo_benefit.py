@@ -7,7 +7,9 @@ scripted-expert episodes (fusion SLAC, the cpu-quick schedule), over seeds; writ
 One `vt-slac compare` grid per demonstration setting, in runs/demo_benefit/<setting>/. It is incremental: interrupt
 it at any time and run the same command again; finished runs are reused and unfinished ones resume. After every
 setting it rewrites results/demo_benefit.json from every run with results so far (a setting with no finished run
-is left out), so a partial grid is reported as partial: each row says how many seeds it holds.
+is left out), so a partial grid is reported as partial: each row says how many seeds it holds. It also draws
+docs/images/training/demo_benefit.png: evaluation success against env steps per setting, mean ± std over seeds, one
+panel per task.
 
 The cpu-quick schedule runs with its time budget off, so every run reaches the same env steps whatever the machine's
 load; video off. The default grid is 2 tasks x 4 settings x 2 seeds = 16 runs of ~12 min each on the 2-core CPU.
@@ -25,6 +27,7 @@ from results_file import ROOT, write_result  # noqa: E402
 
 
 THRESHOLD = 0.8
+FIGURE = ROOT / "docs" / "images" / "training" / "demo_benefit.png"
 
 
 def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
@@ -41,6 +44,29 @@ def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
                       "env_steps": int(hit["env_steps"]) if hit else None,
                       "wall_time_s": round(float(hit["wall_time_s"]), 1) if hit else None})
     return found
+
+
+def curves(grid: Path, task: str) -> list[tuple[list[float], list[float]]]:
+    """Per run of ``task`` in ``grid``: (env steps, evaluation success) of every evaluation."""
+    found = []
+    for metrics in sorted(grid.glob(f"{task}-fusion-s*/metrics.csv")):
+        with metrics.open() as handle:
+            rows = list(csv.DictReader(handle))
+        found.append(([float(r["env_steps"]) for r in rows], [float(r["eval_success_rate"]) for r in rows]))
+    return found
+
+
+def draw(out: Path, tasks: list[str], settings: list[str]) -> None:
+    from vt_robosuite.app.plots import plot_comparison
+
+    label = {"none": "none (the paper's SLAC)"}
+    drawn = {task: {label.get(s, s.replace("expert:", "") + " expert episodes"): runs
+                    for s in settings if (runs := curves(out / s.replace(":", ""), task))} for task in tasks}
+    drawn = {task: per for task, per in drawn.items() if per}
+    if drawn:
+        FIGURE.parent.mkdir(parents=True, exist_ok=True)
+        plot_comparison(drawn, FIGURE)
+        print(f"drew {FIGURE}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         path = write_result("demo_benefit", {"settings": args.demos, "seeds": args.seeds, "steps": args.steps,
                                              "rows": rows})
         print(f"wrote {path} ({len(rows)} rows)")
+    draw(args.out, args.tasks, args.demos)
     return status
 
 
