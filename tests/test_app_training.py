@@ -349,3 +349,21 @@ def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path
     resumed = ckpt.load_checkpoint(run_dir).trainer_state["demos"]
     assert all(torch.equal(torch.as_tensor(resumed[k]), torch.as_tensor(demos[k]))
                for k in ("images", "actions", "rewards", "episode_step"))
+
+
+@pytest.mark.slow
+def test_compare_runs_its_cells_on_a_local_ray_instance_and_resumes_a_started_cell(tmp_path):
+    """--ray local: each cell is a Ray task (one CPU each) on a Ray instance started for the grid. A cell stopped
+    after its first checkpoint is resumed from it by the resubmitted grid, the finished one is reused."""
+    pytest.importorskip("ray")
+    out = tmp_path / "grid"
+    base = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--out", str(out), "--ray", "local",
+            *SETS, "--set", "video=false"]
+    assert main([*base, "--seeds", "0", "1", "--steps", "100"]) == 0  # both cells to their first checkpoint
+    for seed in (0, 1):
+        assert ckpt.find_checkpoint(out / f"ToyReach-v0-concat-s{seed}", quiet=True).name.startswith("step_000000100")
+    assert main([*base, "--seeds", "0", "1", "--steps", "200"]) == 0  # both resume to 200
+    logs = {seed: (out / "logs" / f"ToyReach-v0-concat-s{seed}.log").read_text() for seed in (0, 1)}
+    assert all("resuming" in log for log in logs.values()), logs
+    rows = read_csv(out / "comparison.csv")
+    assert [(r["encoder"], r["seeds"], r["env_steps"]) for r in rows] == [("concat", "2", "200")]

@@ -4,7 +4,8 @@ or above it: mean ± std over seeds, and how many seeds got there), final succes
 paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
 
 The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
-so the same command can be rerun after an interruption or with more --steps.
+so the same command can be rerun after an interruption or with more --steps. The cells run in local processes
+(`--jobs` at a time), or as Ray tasks on a cluster with `--ray ADDRESS` (``ray_grid.py``).
 """
 
 from __future__ import annotations
@@ -43,8 +44,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="grid folder (default runs/compare-<time>/); rerun to continue")
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs in parallel (separate processes, threads split between them); 1 = sequential")
+    parser.add_argument("--ray", metavar="ADDRESS",
+                        help="run the cells as Ray tasks on the cluster at ADDRESS (e.g. auto, ray://head:10001; "
+                             "'local' starts one on this machine); --out must be shared by every node. Needs the "
+                             "ray extra (uv sync --extra ray)")
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--threads", type=int, help="torch threads per run (default: idle cores // jobs)")
+    parser.add_argument("--threads", type=int,
+                        help="torch threads per run (default: idle cores // jobs; 1 with --ray, which asks Ray for "
+                             "that many CPUs per cell)")
     parser.add_argument("--figure", type=Path, help=f"also copy the figure here (default only <out>/{FIGURE})")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
 
@@ -75,10 +82,11 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--seeds has duplicates: {args.seeds}")
     out = args.out or Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
+    out = out.resolve()  # the cells' commands name their run folders wherever they run (a Ray node)
     cells = [Cell(t, e, s) for t in tasks for e in encoders for s in args.seeds]
     from vt_robosuite.app.train import auto_threads
 
-    threads = args.threads or max(1, auto_threads() // args.jobs)
+    threads = args.threads or (1 if args.ray else max(1, auto_threads() // args.jobs))
     commands = {cell: train_command(cell, out, args, threads) for cell in cells}
     todo = [cell for cell, command in commands.items() if command is not None]
     print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
@@ -96,7 +104,13 @@ def _run(args: argparse.Namespace) -> int:
                 target.write_bytes((out / name).read_bytes())
         return True
 
-    failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
+    if args.ray:
+        from vt_robosuite.app.ray_grid import run_grid_on_ray
+
+        failed = run_grid_on_ray(todo, commands, out, args.ray, cpus_per_cell=threads,
+                                 gpus_per_cell=1 if args.device.startswith("cuda") else 0, on_finished=refresh)
+    else:
+        failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
     if not refresh():
         raise UsageError(f"no run in {out} has evaluation results yet")
     print((out / TABLE_MD).read_text())
