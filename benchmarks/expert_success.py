@@ -1,6 +1,8 @@
 """Success rate of each scripted expert over seeded episodes (default 50 per task, default occlusion).
 
-    uv run python benchmarks/expert_success.py [--episodes 50] [--occlusion low] [--tasks DoorOpen-v0 ...]
+    uv run python benchmarks/expert_success.py [--episodes 50] [--occlusion low] [--noise 0.1] [--tasks DoorOpen-v0 ...]
+
+``--noise``: Gaussian action noise (std), as `--demos expert:N` records its demonstrations with (0.1).
 
 Prints one line per task and, last, one JSON object {task: rate}.
 """
@@ -24,12 +26,13 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--occlusion", default=DEFAULT_OCCLUSION)
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    p.add_argument("--noise", type=float, default=0.0, help="action noise std (the demonstrations': 0.1)")
     p.add_argument("--tasks", nargs="*", default=list(vt_robosuite.TASK_IDS))
     args = p.parse_args()
     rates = {}
     for task_id in args.tasks:
         env = vt_robosuite.make(task_id, occlusion=args.occlusion)
-        expert = make_expert(env)
+        expert = make_expert(env, noise=args.noise, seed=args.seed)
         wins, lengths, t0 = 0, [], time.perf_counter()
         for ep in range(args.episodes):
             obs, info = env.reset(seed=args.seed + ep)
