@@ -30,30 +30,39 @@ THRESHOLD = 0.8
 FIGURE = ROOT / "docs" / "images" / "training" / "demo_benefit.png"
 
 
-def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
-    """Per run of ``task`` in ``grid``: its seed, the env steps it was evaluated to, and the env steps and wall clock
-    at its first evaluation at or above ``threshold`` (None when it never got there). The wall clock is the run's
-    own (`wall_time_s` of metrics.csv: from the start of its loop, the random baseline and the demonstrations
-    included, imports and env creation not)."""
+def _runs(grid: Path, task: str) -> list[tuple[int, list[dict]]]:
+    """(seed, metrics.csv rows) of every run of ``task`` in ``grid``."""
     found = []
     for metrics in sorted(grid.glob(f"{task}-fusion-s*/metrics.csv")):
         with metrics.open() as handle:
-            rows = list(csv.DictReader(handle))
-        hit = next((r for r in rows if float(r["eval_success_rate"]) >= threshold), None)
-        found.append({"seed": int(metrics.parent.name.rsplit("-s", 1)[1]), "evaluated_to": int(rows[-1]["env_steps"]),
+            found.append((int(metrics.parent.name.rsplit("-s", 1)[1]), list(csv.DictReader(handle))))
+    return found
+
+
+def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
+    """Per run of ``task`` in ``grid``: its seed, the env steps it was evaluated to, its best evaluation, the env
+    steps and wall clock at its first evaluation at or above ``threshold`` (None when it never got there), and how
+    many evaluations from that one on stayed at or above it. The wall clock is the run's own (`wall_time_s` of
+    metrics.csv: from the start of its loop, the random baseline and the demonstrations included, imports and env
+    creation not)."""
+    found = []
+    for seed, rows in _runs(grid, task):
+        success = [float(r["eval_success_rate"]) for r in rows]
+        first = next((i for i, rate in enumerate(success) if rate >= threshold), None)
+        hit = rows[first] if first is not None else None
+        after = success[first:] if first is not None else []
+        found.append({"seed": seed, "evaluated_to": int(rows[-1]["env_steps"]), "best_success": max(success),
                       "env_steps": int(hit["env_steps"]) if hit else None,
-                      "wall_time_s": round(float(hit["wall_time_s"]), 1) if hit else None})
+                      "wall_time_s": round(float(hit["wall_time_s"]), 1) if hit else None,
+                      "evaluations_from_then_on": len(after),
+                      "of_them_at_threshold": sum(rate >= threshold for rate in after)})
     return found
 
 
 def curves(grid: Path, task: str) -> list[tuple[list[float], list[float]]]:
     """Per run of ``task`` in ``grid``: (env steps, evaluation success) of every evaluation."""
-    found = []
-    for metrics in sorted(grid.glob(f"{task}-fusion-s*/metrics.csv")):
-        with metrics.open() as handle:
-            rows = list(csv.DictReader(handle))
-        found.append(([float(r["env_steps"]) for r in rows], [float(r["eval_success_rate"]) for r in rows]))
-    return found
+    return [([float(r["env_steps"]) for r in rows], [float(r["eval_success_rate"]) for r in rows])
+            for _, rows in _runs(grid, task)]
 
 
 def draw(out: Path, tasks: list[str], settings: list[str]) -> None:
