@@ -1,4 +1,4 @@
-"""The `vt_slac` LeRobot policy: config flags and round trip, LeRobot's factories, gradients equal to the core's
+"""The `vt_slac` LeRobot policy: config flags and round trip, LeRobot's factories, lerobot-train's step equal to the core's
 update steps, acting with a per-episode history, save / load. Small networks on synthetic data (no robosuite)."""
 
 import copy
@@ -111,63 +111,62 @@ def test_validate_features_names_the_problem():
         VTSlacPolicy(VTSlacConfig(**{**TINY, **features(), "image_size": 64}))
 
 
-def _record_core_gradients(slac) -> dict[str, list[torch.Tensor]]:
-    """Wrap each core optimizer's step to record the gradient its loss left on its own parameters."""
-    recorded: dict[str, list[torch.Tensor]] = {}
-    for name, optimizer in slac.optimizers.items():
-        def step(_original=optimizer.step, _name=name, _optimizer=optimizer):
-            params = [p for g in _optimizer.param_groups for p in g["params"]]
-            recorded[_name] = [p.grad.clone() if p.grad is not None else torch.zeros_like(p) for p in params]
-            return _original()
-        optimizer.step = step
-    return recorded
+def lerobot_train_step(policy: VTSlacPolicy, optimizer: torch.optim.Optimizer, batch: dict) -> dict:
+    """One step as lerobot-train's `update_policy` takes it."""
+    policy.train()
+    loss, info = policy.forward(batch)
+    loss.backward()
+    optimizer.step()
+    optimizer.zero_grad()
+    policy.update()
+    return info
 
 
-def test_forward_gives_each_group_the_gradient_of_its_own_loss():
-    # The core steps sequentially (the actor-critic losses see the stepped encoder, the actor loss the stepped
-    # critic); LeRobot takes one step for all losses. Tiny model / critic learning rates make the two comparable.
-    policy = make_policy(lr_model=1e-12, lr_critic=1e-12)
+@pytest.mark.parametrize("critic_grad_to_encoder", [False, True])
+def test_a_lerobot_train_step_is_the_cores_update(critic_grad_to_encoder):
+    # the core's update on the same windows: the model step, then the actor-critic step on the features the
+    # encoder gave before the model step (with critic_grad_to_encoder: encoded again, after it)
+    policy = make_policy(critic_grad_to_encoder=critic_grad_to_encoder)
     reference = copy.deepcopy(policy.slac)
-    recorded = _record_core_gradients(reference)
     batch = lerobot_batch()
     core_batch, _ = policy.core_batch(batch)
     torch.manual_seed(7)
-    reference.update_model(core_batch)
-    reference.update_actor_critic(core_batch)
+    for _ in range(2):
+        _, features = reference._model_step(reference.prepare_batch(core_batch))
+        reference.update_actor_critic(core_batch, None if critic_grad_to_encoder else features)
 
-    weights_before = {k: v.clone() for k, v in policy.state_dict().items()}
+    optimizer = torch.optim.Adam(policy.get_optim_params())  # what LeRobot's AdamConfig builds from them
     torch.manual_seed(7)
+    weights_before = {k: v.clone() for k, v in policy.state_dict().items()}
+    policy.train()
     loss, info = policy.forward(batch)
     assert all(torch.equal(v, policy.state_dict()[k]) for k, v in weights_before.items())  # forward changes nothing
-    expected_total = sum(info[k] for k in ("model/model_loss", "ac/critic_loss", "ac/actor_loss", "ac/alpha_loss"))
-    assert loss.item() == pytest.approx(expected_total, rel=1e-5)
-    loss.backward()
-
-    for name, optimizer in policy.slac.optimizers.items():
-        params = [p for g in optimizer.param_groups for p in g["params"]]
-        for p, expected in zip(params, recorded[name]):
-            got = p.grad if p.grad is not None else torch.zeros_like(p)
-            torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5, msg=f"{name} gradient")
-
-
-def test_optim_groups_carry_the_cores_learning_rates_and_update_moves_targets():
-    policy = make_policy(lr_model=1e-4, lr_critic=2e-4, lr_actor=3e-4, lr_alpha=4e-4)
-    groups = policy.get_optim_params()
-    assert [g["lr"] for g in groups] == [1e-4, 2e-4, 3e-4, 4e-4]
-    ids = [id(p) for g in groups for p in g["params"]]
-    trainable = {id(p) for p in policy.parameters() if p.requires_grad}
-    assert len(ids) == len(set(ids)) and set(ids) == trainable  # every trainable weight exactly once
-
-    optimizer = torch.optim.Adam(groups)
-    loss, _ = policy.forward(lerobot_batch())
+    assert loss.item() == pytest.approx(info["model/model_loss"], rel=1e-6)
     loss.backward()
     optimizer.step()
-    target = [p.clone() for p in policy.slac.critic_target.parameters()]
-    online = list(policy.slac.critic.parameters())
+    optimizer.zero_grad()
     policy.update()
-    for before, after, o in zip(target, policy.slac.critic_target.parameters(), online):
-        torch.testing.assert_close(after, before + policy.config.tau * (o - before))
-    assert int(policy.slac.num_updates) == 1
+    info = lerobot_train_step(policy, optimizer, batch)
+    assert "ac/critic_loss" in info and "model/kl" in info  # the last actor-critic step's losses are logged
+
+    expected = reference.state_dict()
+    for name, value in policy.slac.state_dict().items():
+        torch.testing.assert_close(value, expected[name], rtol=1e-4, atol=1e-6, msg=name)
+    assert int(policy.slac.num_updates) == 2
+
+
+def test_lerobots_optimizer_takes_the_model_group_and_update_the_rest():
+    policy = make_policy(lr_model=1e-4, lr_critic=2e-4)
+    groups = policy.get_optim_params()
+    assert [g["lr"] for g in groups] == [1e-4]
+    model = {id(p) for p in [*policy.slac.encoder.parameters(), *policy.slac.latent.parameters()]}
+    assert {id(p) for g in groups for p in g["params"]} == model
+    with pytest.raises(RuntimeError, match="forward"):  # no windows to take the actor-critic step on
+        policy.update()
+    policy.eval()  # a held-out loss (lerobot-train's eval) keeps nothing for update()
+    policy.forward(lerobot_batch())
+    with pytest.raises(RuntimeError, match="forward"):
+        policy.update()
 
 
 def test_a_window_past_a_time_limit_end_is_dropped():
@@ -287,15 +286,10 @@ def test_from_slac_wraps_a_core_module_without_copying():
 @pytest.mark.parametrize("encoder", ["fusion", "vtt", "poe", "concat"])
 def test_every_encoder_trains_and_acts_through_the_policy(encoder):
     policy = make_policy(encoder=encoder, vtt_patch_size=8, vtt_width=16, vtt_depth=1, vtt_heads=2)
-    groups = policy.get_optim_params()
-    assert sorted(id(p) for g in groups for p in g["params"]) == sorted(
-        id(p) for p in policy.parameters() if p.requires_grad)
-    optimizer = torch.optim.Adam(groups)
-    loss, info = policy.forward(lerobot_batch())
-    loss.backward()
-    assert all(p.grad is not None for g in groups for p in g["params"]), "a weight got no gradient"
-    optimizer.step()
-    policy.update()
+    trainable = [p for p in policy.parameters() if p.requires_grad]
+    before = [p.detach().clone() for p in trainable]
+    lerobot_train_step(policy, torch.optim.Adam(policy.get_optim_params()), lerobot_batch())
+    assert all(not torch.equal(b, p) for b, p in zip(before, trainable)), "a weight did not train"
     policy.eval()
     obs = {IMAGE_KEY: torch.rand(1, 3, IMAGE, IMAGE), OBS_WRENCH: torch.randn(1, 6), OBS_WRENCH_HISTORY: torch.randn(1, K, 6)}
     assert policy.select_action(obs).shape == (1, A)

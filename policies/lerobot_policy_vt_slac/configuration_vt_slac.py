@@ -129,8 +129,8 @@ class VTSlacConfig(PreTrainedConfig, SlacConfig):
 
     # --- optimisation presets (lerobot-train) ------------------------------------------------------------------
     def get_optimizer_preset(self) -> AdamConfig:
-        # `VTSlacPolicy.get_optim_params` gives one parameter group per SLAC optimiser with its own learning rate
-        # (lr_model, lr_critic, lr_actor, lr_alpha); this lr is only the default for groups that name none.
+        # LeRobot's optimizer takes SLAC's model step (`VTSlacPolicy.get_optim_params`: the encoder and latent
+        # model at lr_model), as the core's model Adam does: no clipping; `update()` steps the rest.
         return AdamConfig(lr=self.lr_model, grad_clip_norm=0.0)
 
     def get_scheduler_preset(self) -> None:

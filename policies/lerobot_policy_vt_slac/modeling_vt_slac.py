@@ -4,12 +4,12 @@ Nothing of SLAC is re-implemented here. The policy only translates:
 
 * LeRobot batches (`observation.images.<camera>` float in [0, 1], `observation.wrench`, `observation.wrench_history`,
   `action`, `next.reward`, windows of S + 1 frames) <-> the core's batch (`vt_slac.constants`);
-* LeRobot's training loop (one optimizer, `loss.backward()`, `optimizer.step()`, then `policy.update()`) <-> the
-  core's four losses. The core's loss functions (`SLAC.model_losses`, `SLAC.actor_critic_losses`) give each loss
-  gradient only on the parameters its own core optimizer steps, so `forward` returns their sum: one backward
-  gives every parameter group exactly its own loss's gradient. LeRobot's optimizer (parameter groups with the
-  core's learning rates, from `get_optim_params`) takes the step and `update()` moves the target critics. Unlike
-  the core's sequential update, all four losses see the weights before the step (one batch, one step).
+* LeRobot's training loop (`policy.forward(batch)`, `loss.backward()`, one optimizer's `step()`, then
+  `policy.update()`) <-> the core's update, step by step as `vt-slac train` takes it (`SLAC.update`): `forward`
+  returns the model loss (`SLAC.model_losses`), LeRobot's optimizer (the core's model parameter group and
+  learning rate, `get_optim_params`) takes the model step, and `update()` takes the core's actor-critic step
+  (`SLAC.update_actor_critic`: critic, actor, temperature, target critics) on the same windows with the features
+  the encoder gave them before the model step. One update rule for both trainers.
 * the per-episode observation / action history for acting: `vt_slac.ObservationHistory`, one per environment.
 """
 
@@ -67,6 +67,8 @@ class VTSlacPolicy(PreTrainedPolicy):
         config.validate_features()
         self.config: VTSlacConfig = config
         self.slac = slac if slac is not None else SLAC(config.slac_config(), config.action_dim, config.wrench_history_len)
+        self._actor_critic_inputs: tuple[dict, Tensor | None] | None = None  # forward -> update (training)
+        self._actor_critic_metrics: dict[str, float] = {}
         self.reset()
 
     @classmethod
@@ -241,45 +243,42 @@ class VTSlacPolicy(PreTrainedPolicy):
         return core, n_valid
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        """SLAC's model loss plus its actor-critic losses on a batch of windows; the gradient of the sum gives each
-        core parameter group its own loss's gradient. No weight changes (LeRobot's optimizer steps, `update()`
-        moves the target critics)."""
+        """SLAC's model loss on a batch of windows (gradient on the encoder and latent model only); no weight
+        changes. In training mode the windows and their features are kept for `update()`, which takes the
+        actor-critic step after LeRobot's optimizer has taken the model step. The metrics carry this batch's model
+        terms and the last actor-critic step's losses."""
         if reduction != "mean":
             raise ValueError(f"vt_slac computes batch-mean losses only, got reduction={reduction!r}")
         core, n_windows = self.core_batch(batch)
         slac = self.slac
-        core = slac.prepare_batch(core)  # validated once for both losses
         with torch.enable_grad():  # also when called under no_grad (lerobot-train's held-out loss)
-            model, metrics, features = slac.model_losses(core)
-            # the actor-critic step reads the model pass's features (no second encoding); they carry the critic's
-            # gradient to the encoder only with critic_grad_to_encoder, as in the core
-            features = features if slac.config.critic_grad_to_encoder else features.detach()
-            actor_critic = slac.actor_critic_losses(core, features)
-        losses = {**{f"model/{k}": v for k, v in model.items()}, **{f"ac/{k}": v for k, v in actor_critic.items()}}
+            losses, metrics, features = slac.model_losses(slac.prepare_batch(core))
         check_finite(losses, int(slac.num_updates))
-        loss = losses["model/model_loss"] + sum(actor_critic.values())
-        metrics.update({k: float(v.detach()) for k, v in losses.items()})
-        metrics["ac/alpha"] = float(slac.alpha.detach())
+        if self.training:
+            # as in SLAC.update: the actor-critic step reads the features from before the model step, or encodes
+            # the frames itself (after it) when the critic's gradient trains the encoder
+            self._actor_critic_inputs = (core, None if slac.config.critic_grad_to_encoder else features.detach())
+        metrics.update({f"model/{k}": float(v.detach()) for k, v in losses.items()})
+        metrics.update(self._actor_critic_metrics)
         metrics["windows"] = n_windows
-        return loss, metrics
+        return losses["model_loss"], metrics
 
     def get_optim_params(self) -> list[dict]:
-        """One parameter group per core optimizer (model, critic, actor, alpha) with the core's learning rate; a
-        parameter two core optimizers share (the encoder with `critic_grad_to_encoder`) goes to the first."""
-        groups, seen = [], set()
-        for optimizer in self.slac.optimizers.values():
-            for group in optimizer.param_groups:
-                params = [p for p in group["params"] if id(p) not in seen]
-                seen.update(id(p) for p in params)
-                if params:
-                    groups.append({"params": params, "lr": group["lr"]})
-        return groups
+        """The parameter group of the core's model optimizer (encoder and latent model) with its learning rate:
+        LeRobot's optimizer takes the model step. The critic, actor and temperature keep the core's own
+        optimizers, which `update()` steps."""
+        return [{"params": list(group["params"]), "lr": group["lr"]}
+                for group in self.slac.optimizers["model"].param_groups]
 
-    @torch.no_grad()
     def update(self) -> None:
-        """After each optimizer step (lerobot-train calls it): Polyak-average the target critics, count the update."""
-        self.slac.soft_update_targets()
-        self.slac.num_updates += 1
+        """After LeRobot's optimizer step (lerobot-train calls it): the core's actor-critic step on the windows of
+        the last `forward`, which also moves the target critics and counts the update."""
+        if self._actor_critic_inputs is None:
+            raise RuntimeError("update() takes the actor-critic step on the windows of the last forward() in "
+                               "training mode; call policy.train() and forward(batch) first")
+        core, features = self._actor_critic_inputs
+        self._actor_critic_inputs = None
+        self._actor_critic_metrics = self.slac.update_actor_critic(core, features)
 
 
 __all__ = ["CheckpointMismatchError", "VTSlacPolicy", "compare_state_dict", "to_uint8_images"]

@@ -7,9 +7,9 @@ One update (``SLAC.update``):
 2. actor-critic step on ``ac_batch_size`` windows: features (no gradient by default), posterior latents z_{S-1},
    z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
 
-``model_losses`` and ``actor_critic_losses`` give the same losses without stepping (each with gradient only on
-the parameters its own optimizer steps), for a caller with one optimizer (the LeRobot policy). A batch is
-validated once, where it comes in (``prepare_batch``).
+``model_losses`` gives the model loss without stepping, for a caller whose own optimizer takes the model step (the
+LeRobot policy, which then calls ``update_actor_critic``: the same rule). A batch is validated once, where it
+comes in (``prepare_batch``).
 """
 
 from __future__ import annotations
@@ -124,8 +124,7 @@ class SLAC(nn.Module):
 
     def prepare_batch(self, batch: dict) -> dict:
         """The boundary: validate a batch (``validate_batch``) and move it to this module's device, dones as float.
-        ``update``, ``update_model`` and ``update_actor_critic`` call it; ``model_losses`` and
-        ``actor_critic_losses`` take its result."""
+        ``update``, ``update_model`` and ``update_actor_critic`` call it; ``model_losses`` takes its result."""
         validate_batch(batch, self.config.image_size, self.action_dim, self.wrench_history_len,
                        self.config.seq_len + 1)
         out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
@@ -204,16 +203,6 @@ class SLAC(nn.Module):
                 "model/contact_accuracy": float(((contact > 0).float() == labels).float().mean()),
             }
         return losses, metrics, feature
-
-    def actor_critic_losses(self, batch: dict, features: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Critic, actor and temperature losses on a prepared batch, all against the current critics; no step.
-        Each loss has gradient only on the parameters its own optimizer steps (the actor loss reaches the actor, not
-        the critics it is scored by), so their sum trains all three groups at once. ``features``: as for
-        ``update_actor_critic``."""
-        x = self._latent_windows(batch, features)
-        critic_loss, _ = self._critic_loss(x)
-        actor_loss, alpha_loss, _, _ = self._actor_and_alpha_losses(x)
-        return {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss}
 
     def _latent_windows(self, batch: dict, features: torch.Tensor | None) -> dict[str, torch.Tensor]:
         """Every window of S+1 frames of the batch's sequences: features and S actions, the posterior latents at
@@ -346,11 +335,14 @@ class SLAC(nn.Module):
         torch._foreach_lerp_(target, online, self.config.tau)
 
     def _step(self, name: str, loss: torch.Tensor) -> None:
-        """Backward ``loss`` and step the optimizer ``name`` (its own parameters' gradients reset first)."""
+        """Backward ``loss`` and step the optimizer ``name``. Its parameters' gradients are reset before and after:
+        a step leaves none behind for the next one (the LeRobot policy's model step follows an actor-critic step
+        whose critic gradient, with ``critic_grad_to_encoder``, also lands on the encoder)."""
         optimizer = self.optimizers[name]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
 
     # --- acting ------------------------------------------------------------------------------------------------
     @torch.no_grad()
