@@ -16,6 +16,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+from vt_robosuite.app.report import cpu_model
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS_DIR = ROOT / "results"
 #: what a figure depends on: a change here (not in the docs or the results) marks the commit "-dirty"
@@ -36,14 +38,9 @@ def commit() -> str:
 
 
 def machine() -> str:
-    """The CPU model (what the figures depend on most), as /proc/cpuinfo names it, and the machine's core count
-    (not this process's affinity: benchmarks pin themselves)."""
-    try:
-        names = [line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                 if line.startswith("model name")]
-    except OSError:
-        names = []
-    return f"{names[0] if names else platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    """The CPU model (what the figures depend on most) and the machine's core count (not this process's affinity:
+    benchmarks pin themselves)."""
+    return f"{cpu_model()}, {os.cpu_count()} cores"
 
 
 def command_line() -> str:
@@ -67,10 +64,12 @@ def environment() -> dict:
 
 
 def write_result(name: str, figures: dict) -> Path:
-    """Write ``results/<name>.json``: ``{"figures": ..., **environment()}``; returns the path."""
+    """Write ``results/<name>.json``: ``{"figures": ..., **environment(), load average}``; returns the path. The
+    1-minute load average at the end says whether other work shared the machine (wall clocks depend on it)."""
     RESULTS_DIR.mkdir(exist_ok=True)
     path = RESULTS_DIR / f"{name}.json"
-    path.write_text(json.dumps({"figures": figures, **environment()}, indent=2) + "\n")
+    record = {"figures": figures, **environment(), "load_average": round(os.getloadavg()[0], 2)}
+    path.write_text(json.dumps(record, indent=2) + "\n")
     return path
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import socket
 
 import pytest
@@ -102,6 +103,10 @@ def test_missing_repo_and_missing_revision(loopback_hub, policy):  # noqa: F811
 
 def test_push_of_a_folder_that_is_not_a_policy(loopback_hub, tmp_path, capsys):  # noqa: F811
     code, err = push_cli(tmp_path, f"{USER}/x", capsys)
-    assert code == 1 and "config.json, model.safetensors missing" in err
+    assert code == 2 and "config.json, model.safetensors missing" in err
+    write_policy_files(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"type": "vt_slac", "encoder": "fusion"}))  # not LeRobot's
+    code, err = push_cli(tmp_path, f"{USER}/x", capsys)
+    assert code == 2 and "is not a LeRobot policy config" in err
     code, err = push_cli(tmp_path, "not-a-repo-id", capsys)
     assert code == 2 and "USER/NAME" in err

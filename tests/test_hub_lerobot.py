@@ -12,7 +12,7 @@ import torch
 from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
 from test_hub_push_pull import sha256
 
-from vt_robosuite.app import cards, cli, hub
+from vt_robosuite.app import card_facts, cli, hub
 from vt_robosuite.envs.registration import CONTROL_FREQ
 
 REPO = f"{USER}/vt-slac-toy"
@@ -117,7 +117,7 @@ def test_lerobot_eval_takes_a_hub_id_from_the_loopback_endpoint(loopback_hub, tm
     # lerobot-eval's eval_info.json next to config.json becomes the card's evaluation
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     shutil.copy(tmp_path / "eval" / "eval_info.json", tmp_path / "pretrained_model")
-    facts = cards.collect_model_card_facts(tmp_path / "pretrained_model")
+    facts = card_facts.collect_model_card_facts(tmp_path / "pretrained_model")
     assert facts.eval_episodes == 1 and facts.eval_success_rate == info["overall"]["pc_success"] / 100
     assert facts.eval_successes == sum(info["per_task"][0]["metrics"]["successes"]) and facts.eval_ci95 is not None
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
 
-from vt_robosuite.app import cards, cli, hub, repo_ids
+from vt_robosuite.app import card_facts, cards, cli, hub, repo_ids
 
 REPO = f"{USER}/vt-slac-dooropen-fusion"
 
@@ -29,7 +29,9 @@ def write_policy_files(folder: Path) -> None:
     save_file({"encoder.conv.weight": torch.randn(32, 3, 3, 3, generator=generator),
                "actor.head.weight": torch.randn(6, 256, generator=generator)}, folder / "model.safetensors")
     (folder / "config.json").write_text(json.dumps(
-        {"type": "vt_slac", "action_dim": 3, "wrench_history_len": 25, "slac": {"encoder": "fusion", "seq_len": 8}}))
+        {"type": "vt_slac", "encoder": "fusion", "seq_len": 8, "image_size": 64, "device": "cpu",
+         "input_features": {"observation.images.taskview": {"type": "VISUAL", "shape": [3, 64, 64]}},
+         "output_features": {"action": {"type": "ACTION", "shape": [3]}}}))
     (folder / "policy_preprocessor.json").write_text(json.dumps({"name": "policy_preprocessor", "steps": []}))
     save_file({"observation.state.mean": torch.zeros(4)},
               folder / "policy_preprocessor_step_0_normalizer_processor.safetensors")
@@ -85,7 +87,7 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
                  "policy_preprocessor_step_0_normalizer_processor.safetensors"):
         assert sha256(pulled / name) == sha256(policy / name), name
     run = policy.parents[2]
-    assert sha256(pulled / cards.CURVE_IMAGE_IN_REPO) == sha256(run / "curve.png")
+    assert sha256(pulled / card_facts.CURVE_IMAGE_IN_REPO) == sha256(run / "curve.png")
     assert json.loads((pulled / "run.json").read_text()) == json.loads((run / "run.json").read_text())
 
     card = ModelCard.load(pulled / "README.md")
@@ -105,13 +107,13 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
     assert "| Task | DoorOpen-v0 |" in text and "| Encoder | fusion |" in text
     assert "4,000 environment steps, 2,000 gradient updates, wall time 14 min 05 s" in text
     assert "65% (13/20 episodes), 95% interval 43% to 82%" in text
-    assert f"]({cards.CURVE_IMAGE_IN_REPO})" in text
+    assert f"]({card_facts.CURVE_IMAGE_IN_REPO})" in text
     assert "vt-slac train --task DoorOpen-v0 --encoder fusion --seed 0 --preset cpu-quick --steps 4000" in text
     assert f"vt-slac eval --policy.path {REPO} --task DoorOpen-v0" in text
-    # this config.json is the vt-slac app's format (no LeRobot features): the card does not promise lerobot-eval
-    assert "lerobot-eval --policy.path" not in text and "do not load this checkpoint as it is" in text
+    # the camera size lerobot-eval needs comes from config.json
+    assert f"lerobot-eval --policy.path={REPO} --env.type=vt_robosuite --env.task=DoorOpen-v0 --env.camera_size=64" in text
     assert "| Hardware | not reported (device: cpu) |" in text  # nothing in the run folder records it
-    assert cards.ONLINE_DATA in text
+    assert card_facts.ONLINE_DATA in text
     # the same card straight from the Hub id (hf_hub_download of README.md)
     assert ModelCard.load(REPO).data.to_dict() == data.to_dict()
 
@@ -121,12 +123,12 @@ def test_a_bare_folder_gets_not_reported_instead_of_numbers(loopback_hub, tmp_pa
 
     policy = tmp_path / "bare"
     write_policy_files(policy)
-    facts = cards.collect_model_card_facts(policy)
+    facts = card_facts.collect_model_card_facts(policy)
     assert facts.task is None and facts.eval_success_rate is None and facts.curve_image is None
-    assert facts.encoder == "fusion"  # config.json's slac.encoder
+    assert facts.encoder == "fusion"  # config.json's
     hub.push_policy(policy, f"{USER}/bare")
     files = set(__import__("huggingface_hub").HfApi().list_repo_files(f"{USER}/bare"))
-    assert cards.CURVE_IMAGE_IN_REPO not in files and "README.md" in files
+    assert card_facts.CURVE_IMAGE_IN_REPO not in files and "README.md" in files
     card = ModelCard.load(f"{USER}/bare")
     assert card.data.eval_results is None
     assert "| Evaluation success | not reported |" in card.text
@@ -139,7 +141,7 @@ def test_an_earlier_checkpoint_does_not_borrow_the_final_numbers(tmp_path):
     early = policy.parents[1] / "step_000002000" / "pretrained_model"
     write_policy_files(early)
     (early.parent / "manifest.json").write_text(json.dumps({"files": {}, "meta": {"env_steps": 2000}}))
-    facts = cards.collect_model_card_facts(early)
+    facts = card_facts.collect_model_card_facts(early)
     assert facts.env_steps == 2000 and facts.gradient_updates == 1000  # the metrics.csv row of step 2000
     assert facts.eval_success_rate == 0.3 and facts.eval_successes == 6 and facts.eval_episodes == 20
     assert facts.eval_ci95 is not None and facts.eval_ci95[0] < 0.3 < facts.eval_ci95[1]  # Wilson, from 6/20
@@ -196,7 +198,7 @@ def test_the_card_train_command_rebuilds_the_same_run_config(tmp_path):
     policy = run / "checkpoints" / "step_000000900" / "pretrained_model"
     write_policy_files(policy)
 
-    words = shlex.split(cards.collect_model_card_facts(policy).train_command)
+    words = shlex.split(card_facts.collect_model_card_facts(policy).train_command)
     assert words[:2] == ["vt-slac", "train"]
     flags = dict(zip(words[2::2], words[3::2]))  # every flag takes one value here
     sets = [value for flag, value in zip(words[2::2], words[3::2]) if flag == "--set"]
@@ -213,7 +215,7 @@ def test_dry_run_prints_the_card_without_touching_the_network(tmp_path, monkeypa
     policy = write_run(tmp_path / "runs")
     assert cli.main(["push", "--policy.path", str(policy), "--repo-id", REPO, "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith(f"would upload to {REPO}: README.md, config.json, {cards.CURVE_IMAGE_IN_REPO}, "
+    assert out.startswith(f"would upload to {REPO}: README.md, config.json, {card_facts.CURVE_IMAGE_IN_REPO}, "
                           "model.safetensors, policy_preprocessor.json, ")
     assert "library_name: lerobot" in out and "| Evaluation success | 65% (13/20 episodes)" in out
 
@@ -225,7 +227,7 @@ def test_a_vt_slac_eval_summary_next_to_the_checkpoint_wins(tmp_path):
         "policy": str(policy), "policy_dir": str(policy), "task": "DoorOpen-v0", "encoder": "fusion",
         "occlusion": "high", "seed": 1, "episodes": 50, "successes": 41, "success_rate": 0.82,
         "success_ci95": [0.6920, 0.9023], "return_mean": 1.0, "return_std": 0.5, "score": 20.5, "returns": []}))
-    facts = cards.collect_model_card_facts(policy)
+    facts = card_facts.collect_model_card_facts(policy)
     assert (facts.eval_episodes, facts.eval_successes, facts.eval_ci95) == (50, 41, (0.692, 0.9023))
     text = cards.render_model_card(facts, REPO).text
     assert "82% (41/50 episodes), 95% interval 69% to 90%" in text
@@ -237,7 +239,7 @@ def test_a_lerobot_train_checkpoint_reports_its_own_step_and_dataset(tmp_path):
     write_policy_files(policy)
     (policy / "train_config.json").write_text(json.dumps(
         {"steps": 2000, "seed": 7, "dataset": {"repo_id": "alice/vt-dooropen-expert"}, "env": {"task": "DoorOpen-v0"}}))
-    facts = cards.collect_model_card_facts(policy)
+    facts = card_facts.collect_model_card_facts(policy)
     assert (facts.gradient_updates, facts.seed, facts.task) == (500, 7, "DoorOpen-v0")
     card = cards.render_model_card(facts, REPO)
     assert card.data.datasets == ["alice/vt-dooropen-expert"]

@@ -30,6 +30,8 @@ def test_import_direction(module, forbidden):
     [
         # the cards say what a policy or dataset is, from local files; moving files is hub.py's (which imports them)
         ("vt_robosuite.app.cards", {"vt_robosuite.app.hub", "vt_robosuite.app.trainer", "torch"}),
+        # what a card says is read from files; how it looks is the cards' own
+        ("vt_robosuite.app.card_facts", {"vt_robosuite.app.cards", "vt_robosuite.app.hub", "huggingface_hub", "torch"}),
         # a run's report and its resumable state are the trainer's parts, not the other way round
         ("vt_robosuite.app.report", {"vt_robosuite.app.trainer", "torch"}),
         ("vt_robosuite.app.run_state", {"vt_robosuite.app.trainer"}),

@@ -21,6 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vt_robosuite.app.metrics import EVAL_CSV, read_csv
+from vt_robosuite.app.report import SUMMARY_FILE
+from vt_robosuite.app.run_config import RUN_FILE
 from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
 
@@ -130,7 +133,7 @@ def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None
     summary = run_dir / "summary.json"
     if summary.is_file():
         done = json.loads(summary.read_text())["counters"]["env_steps"]
-        stored = json.loads((run_dir / "run.json").read_text())["schedule"]["total_env_steps"]
+        stored = json.loads((run_dir / RUN_FILE).read_text())["schedule"]["total_env_steps"]
         if args.steps is None or args.steps <= done or stored == done == args.steps:
             return None
     if (run_dir / "checkpoints" / "latest").is_file():
@@ -170,21 +173,20 @@ def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int, on_finishe
 
 def collect(out: Path, cells: list[Cell]) -> dict:
     """results[cell] = {"steps", "success", "wall_per_1k", "params"} for every cell with metrics."""
-    from vt_robosuite.app.metrics import read_csv
 
     results = {}
     for cell in cells:
         run_dir = out / cell.name
-        if not (run_dir / "metrics.csv").is_file():
+        if not (run_dir / EVAL_CSV).is_file():
             continue
-        rows = read_csv(run_dir / "metrics.csv")
+        rows = read_csv(run_dir / EVAL_CSV)
         if not rows:
             continue
         steps = np.array([float(r["env_steps"]) for r in rows])
         success = np.array([float(r["eval_success_rate"]) for r in rows])
         episodes = int(float(rows[-1].get("eval_episodes") or 0))
         wall = float(rows[-1]["wall_time_s"])
-        summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
+        summary = json.loads((run_dir / SUMMARY_FILE).read_text()) if (run_dir / SUMMARY_FILE).is_file() else {}
         results[cell] = {"steps": steps, "success": success, "final_episodes": episodes,
                          "wall_per_1k": 1000 * wall / max(1.0, steps[-1]),
                          "params": summary.get("parameters"), "finished": bool(summary)}

@@ -21,16 +21,9 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from vt_robosuite.app.cards import (
-    CURVE_IMAGE_IN_REPO,
-    DEFAULT_LICENSE,
-    NOT_REPORTED,
-    RUN_FILE,
-    ModelCardFacts,
-    collect_model_card_facts,
-    render_dataset_card,
-    render_model_card,
-)
+from vt_robosuite.app.card_facts import (CURVE_IMAGE_IN_REPO, RUN_FILE, ModelCardFacts, collect_model_card_facts,
+                                        read_json_object)
+from vt_robosuite.app.cards import DEFAULT_LICENSE, NOT_REPORTED, render_dataset_card, render_model_card
 from vt_robosuite.app.dataset_info import read_dataset_info
 from vt_robosuite.app.repo_ids import is_hub_repo_id
 
@@ -239,6 +232,11 @@ def policy_files(policy_dir: Path) -> list[Path]:
         raise FileNotFoundError(
             f"{policy_dir} is not a pretrained policy folder: {', '.join(missing)} missing. Pass the folder written "
             "by `save_pretrained` (for a vt-slac run: <run>/checkpoints/<step>/pretrained_model).")
+    config = read_json_object(policy_dir / "config.json")
+    if not {"type", "input_features", "output_features"} <= set(config or {}):
+        raise FileNotFoundError(
+            f"{policy_dir / 'config.json'} is not a LeRobot policy config (type, input_features, output_features): "
+            "pass a folder written by `save_pretrained` (vt-slac train and lerobot-train write them)")
     chosen = {p for pattern in POLICY_FILE_PATTERNS for p in policy_dir.glob(pattern) if p.is_file()}
     return sorted(chosen)
 

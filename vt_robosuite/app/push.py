@@ -10,11 +10,11 @@ and a README.md model card rendered from vt_robosuite/app/hub_cards/model_card.m
 from __future__ import annotations
 
 import argparse
-import sys
 
 from vt_robosuite.app import hub
 from vt_robosuite.app.cards import DEFAULT_LICENSE
 from vt_robosuite.app.repo_ids import check_repo_id
+from vt_robosuite.app.tasks import UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,9 +40,8 @@ def run(args: argparse.Namespace) -> int:
             return _dry_run(args)
         url = hub.push_policy(args.policy_path, args.repo_id, private=True if args.private else None,
                               revision=args.revision, license=args.license, dataset=args.dataset)
-    except FileNotFoundError as error:  # not a policy folder (Hub errors: cli.main)
-        print(f"vt-slac push: {error}", file=sys.stderr)
-        return 1
+    except FileNotFoundError as error:  # not a policy folder: a usage error (exit 2); Hub errors: cli.main
+        raise UsageError(str(error)) from error
     print(f"Pushed {args.policy_path} to {args.repo_id}: {url}")
     return 0
 

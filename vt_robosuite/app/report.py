@@ -4,6 +4,8 @@ hardware line to its result."""
 
 from __future__ import annotations
 
+import os
+import platform
 import time
 from pathlib import Path
 
@@ -24,18 +26,20 @@ def write_curve(run_dir: Path, baseline: dict | None, title: str) -> None:
         plot_run_curve(rows, baseline, run_dir / CURVE_FILE, title, read_csv(run_dir / TRAIN_CSV))
 
 
+def cpu_model() -> str:
+    """The CPU model as /proc/cpuinfo names it (the figures depend on it most), else what platform knows."""
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            return next(line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
 def hardware(device: str) -> str:
     """One line: the CPU model, its cores and torch's threads, and the GPU when ``device`` is one."""
-    import os
-    import platform
-
     import torch
 
-    cpu = platform.machine()
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    cpu = cpu_model()
     text = f"{cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}"
     if device.startswith("cuda"):
         text += f", {torch.cuda.get_device_name(torch.device(device))}"

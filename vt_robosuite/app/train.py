@@ -50,7 +50,7 @@ def _run(args: argparse.Namespace) -> int:
     import torch
 
     from vt_robosuite.app import checkpoint as ckpt
-    from vt_robosuite.app.run_config import build_run_config, default_run_dir, write_run_config
+    from vt_robosuite.app.run_config import RUN_FILE, build_run_config, default_run_dir, write_run_config
     from vt_robosuite.app.run_lock import run_lock
     from vt_robosuite.app.trainer import Trainer
 
@@ -89,10 +89,10 @@ def _run(args: argparse.Namespace) -> int:
     if init is not None:
         _check_init_fits(args.init, init, config.task)
     run_dir = args.out or default_run_dir(config)
-    if (run_dir / "run.json").exists():
+    if (run_dir / RUN_FILE).exists():
         raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
     with run_lock(run_dir, "--out"):
-        if (run_dir / "run.json").exists():  # made by another process since the check above
+        if (run_dir / RUN_FILE).exists():  # made by another process since the check above
             raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
         try:
             write_run_config(config, run_dir)
