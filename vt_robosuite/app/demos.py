@@ -87,6 +87,23 @@ def collect_expert_demos(task: str, episodes: int, noise: float, seed: int, came
     return recorded
 
 
+def demo_replay(like, capacity: int, seed: int):
+    """An empty SequenceReplay for ``capacity`` demo frames, shaped and padded as the training replay ``like``."""
+    from vt_slac.replay import SequenceReplay
+
+    return SequenceReplay(capacity, like.image_shape, like.action_dim, like.wrench_history_len, like.seq_len,
+                          seed=seed, start_padding=like.start_padding)
+
+
+def fill_demo_replay(episodes: list[DemoEpisode], like, seed: int):
+    """A demo replay holding every frame of ``episodes`` (with each episode's start padding), so nothing evicts them."""
+    capacity = sum(len(e.steps) + 1 for e in episodes) + len(episodes) * like.start_padding
+    replay = demo_replay(like, capacity, seed)
+    for episode in episodes:
+        episode.write_to(replay)
+    return replay
+
+
 # --- recorded datasets (`vt-slac record`) ----------------------------------------------------------------------------
 
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app import rollout
-from vt_robosuite.app.demos import collect_expert_demos, load_dataset_demos, parse_demos, resolve_dataset
+from vt_robosuite.app.demos import (collect_expert_demos, demo_replay, fill_demo_replay, load_dataset_demos, parse_demos,
+                                    resolve_dataset)
 from vt_robosuite.app import report
 from vt_robosuite.app.metrics import RunLogger
 from vt_robosuite.app.run_config import RunConfig
@@ -122,7 +123,7 @@ class Trainer:
             raise ckpt.CheckpointError(f"{resume.path / ckpt.REPLAY} is missing: cannot resume without the replay")
         self.replay.load_state_dict(resume.replay_state)
         if state.get("demos") is not None:
-            self.demos = self._demo_replay(int(state["demos"]["capacity"]))
+            self.demos = demo_replay(self.replay, int(state["demos"]["capacity"]), seed=self.config.seed + 1)
             self.demos.load_state_dict(state["demos"])
 
     def save(self, reason: str) -> Path | None:
@@ -215,13 +216,6 @@ class Trainer:
         self._print(f"random policy: success {summary.success_rate:.2f}, return {summary.return_mean:.2f} "
                     f"over {summary.episodes} episodes")
 
-    def _demo_replay(self, capacity: int):
-        from vt_slac.replay import SequenceReplay
-
-        cfg = self.slac.config
-        return SequenceReplay(capacity, self.replay.image_shape, self.slac.action_dim, self.slac.wrench_history_len,
-                              cfg.seq_len, seed=self.config.seed + 1, start_padding=cfg.replay_start_padding)
-
     def _collect_demos(self) -> None:
         source, s = self.demo_source, self.schedule
         if source.kind == "expert":
@@ -233,10 +227,7 @@ class Trainer:
             self._bar.set_description("reading demos")
             episodes = load_dataset_demos(resolve_dataset(source.dataset))
             origin = f"episodes of {source.dataset}"
-        capacity = sum(len(e.steps) + 1 for e in episodes) + len(episodes) * self.slac.config.replay_start_padding
-        self.demos = self._demo_replay(capacity)
-        for episode in episodes:
-            episode.write_to(self.demos)
+        self.demos = fill_demo_replay(episodes, like=self.replay, seed=self.config.seed + 1)
         successes = sum(e.success for e in episodes)
         steps = sum(len(e.steps) for e in episodes)
         self.logger.scalars("demos", {"episodes": len(episodes), "success_rate": successes / len(episodes),

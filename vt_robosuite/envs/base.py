@@ -31,14 +31,12 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-import mujoco
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
-from robosuite.utils.control_utils import orientation_error
 
-from vt_robosuite.envs.controller import ACTION_STEP, FastOSC, osc_position_config
+from vt_robosuite.envs.controller import ACTION_STEP, FastOSC, osc_position_config, place_hand_at
 from vt_robosuite.envs.objects import disable_robot_self_collision, robot_geom_ids
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
 from vt_robosuite.envs.rendering import (OBS_GROUPS, VIDEO_GROUPS, FastCamera, cull_offview_scenery, lookat_quat,
@@ -209,7 +207,8 @@ class VTManipulationEnv(ManipulationEnv):
         self._randomize_episode(rng)
         low, high = self._workspace()
         self.workspace = (np.asarray(low, dtype=float), np.asarray(high, dtype=float))
-        self._move_eef_to(np.clip(self._sample_start(rng), *self.workspace))
+        place_hand_at(self.sim, self.robots[0], self._eef_site, self._arm_qpos,
+                      np.clip(self._sample_start(rng), *self.workspace))
         if not self.uses_gripper:  # start with the fingers where the fixed command holds them (no closing transient)
             closed = self.fixed_gripper > 0
             d = self.sim.data._data
@@ -237,36 +236,6 @@ class VTManipulationEnv(ManipulationEnv):
 
     def _after_robot_placed(self, rng: np.random.Generator) -> None:
         """Hook run after the arm is at its start pose (e.g. put a peg in the hand)."""
-
-    def _move_eef_to(self, target, iters: int = 100) -> None:
-        """Put the arm (kinematically) where the end effector is at ``target`` with robosuite's start orientation,
-        by damped least squares, then restart the controller there (goal = current pose, nullspace posture = it)."""
-        m, d = self.sim.model._model, self.sim.data._data
-        qa = self._arm_qpos
-        mujoco.mj_kinematics(m, d)
-        target_ori = d.site_xmat[self._eef_site].reshape(3, 3).copy()
-        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-        dofs = np.asarray(self.robots[0]._ref_joint_vel_indexes)
-        for _ in range(iters):
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            err_p = np.asarray(target) - d.site_xpos[self._eef_site]
-            err_o = orientation_error(target_ori, d.site_xmat[self._eef_site].reshape(3, 3).copy())
-            if np.linalg.norm(err_p) < 1e-5 and np.linalg.norm(err_o) < 1e-4:
-                break
-            mujoco.mj_jacSite(m, d, jacp, jacr, self._eef_site)
-            J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
-            err = np.concatenate([err_p, err_o])
-            dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
-            d.qpos[qa] += dq
-            lo, hi = m.jnt_range[self.robots[0]._ref_joint_indexes].T
-            d.qpos[qa] = np.clip(d.qpos[qa], lo, hi)
-        d.qvel[:] = 0
-        mujoco.mj_forward(m, d)
-        robot = self.robots[0]
-        robot.composite_controller.update_state()
-        for c in robot.part_controllers.values():
-            c.update_initial_joints(np.array(d.qpos[qa]))  # forced update + OSC resets its goal to here
 
     # ------------------------------------------------------------------ step
     @property

@@ -10,6 +10,8 @@ copy of its control law for the physics steps within a control step.
   ``orientation_error``/``nullspace_torques``, its operational-space matrices with plain inverses for its
   pseudo-inverses, same gains and goal) without robosuite's per-call bookkeeping. ``tests/test_envs.py`` checks it
   gives the same torques as robosuite's controller.
+* **Start poses.** ``place_hand_at`` puts the arm where the hand is at an episode's start point before the first
+  step (inverse kinematics, no physics) and restarts robosuite's controller there.
 """
 
 from __future__ import annotations
@@ -151,3 +153,32 @@ class FastOSC:
 
     def __call__(self) -> None:
         self.d.ctrl[self.act_slice] = self.torques()
+
+
+def place_hand_at(sim, robot, eef_site: int, arm_qpos, target, iters: int = 100) -> None:
+    """Put the arm (kinematically) where the end effector site is at ``target`` with robosuite's start
+    orientation, by damped least squares, then restart the robot's controllers there (goal = current pose,
+    nullspace posture = it)."""
+    m, d = sim.model._model, sim.data._data
+    mujoco.mj_kinematics(m, d)
+    target_ori = d.site_xmat[eef_site].reshape(3, 3).copy()
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    dofs = np.asarray(robot._ref_joint_vel_indexes)
+    lo, hi = m.jnt_range[robot._ref_joint_indexes].T
+    for _ in range(iters):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        err_p = np.asarray(target) - d.site_xpos[eef_site]
+        err_o = orientation_error(target_ori, d.site_xmat[eef_site].reshape(3, 3).copy())
+        if np.linalg.norm(err_p) < 1e-5 and np.linalg.norm(err_o) < 1e-4:
+            break
+        mujoco.mj_jacSite(m, d, jacp, jacr, eef_site)
+        J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
+        err = np.concatenate([err_p, err_o])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+        d.qpos[arm_qpos] = np.clip(d.qpos[arm_qpos] + dq, lo, hi)
+    d.qvel[:] = 0
+    mujoco.mj_forward(m, d)
+    robot.composite_controller.update_state()
+    for controller in robot.part_controllers.values():
+        controller.update_initial_joints(np.array(d.qpos[arm_qpos]))  # forced update + OSC resets its goal to here
