@@ -11,30 +11,14 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
 
-from vt_robosuite.app.report import cpu_model
+from vt_robosuite.app.report import cpu_model, source_commit
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS_DIR = ROOT / "results"
-#: what a figure depends on: a change here (not in the docs or the results) marks the commit "-dirty"
-CODE = ("policies", "vt_robosuite", "lerobot_env", "benchmarks", "tests", "pyproject.toml", "uv.lock")
-
-
-def commit() -> str:
-    """The checked-out commit, with ``-dirty`` when the code in the working tree (packages, benchmarks, tests; not
-    the docs or the results) differs from it."""
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE], cwd=ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("-dirty" if dirty else "")
 
 
 def machine() -> str:
@@ -58,7 +42,7 @@ def _version(package: str) -> str:
 
 
 def environment() -> dict:
-    return {"commit": commit(), "machine": machine(), "python": platform.python_version(),
+    return {"commit": source_commit(), "machine": machine(), "python": platform.python_version(),
             "torch": _version("torch"), "mujoco": _version("mujoco"), "robosuite": _version("robosuite"),
             "command": command_line()}
 
@@ -89,7 +73,7 @@ def run_context() -> dict:
     load average (the machine may be shared)."""
     import torch
 
-    return {"commit": commit(), "machine": machine(), "torch": torch.__version__, "command": command_line(),
+    return {"commit": source_commit(), "machine": machine(), "torch": torch.__version__, "command": command_line(),
             "load_average_at_start": round(os.getloadavg()[0], 2)}
 
 

@@ -238,6 +238,40 @@ def test_compare_draws_the_grid_plot_and_table(tmp_path):
     assert time.monotonic() - started < 20
 
 
+@pytest.mark.slow
+def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_training(tmp_path):
+    results = tmp_path / "results"
+    grid = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--seeds", "0", "1", "--steps", "150",
+            "--jobs", "2", "--threads", "1", *SETS, "--set", "video=false", "--results", str(results)]
+    assert main([*grid, "--out", str(tmp_path / "grid")]) == 0
+    facts = json.loads((results / "ToyReach-v0-concat-s1.json").read_text())
+    assert (facts["seed"], facts["env_steps"], facts["target_env_steps"], facts["finished"]) == (1, 150, 150, True)
+    assert facts["parameters"] > 0 and facts["hardware"]
+    evaluations = read_csv(results / "ToyReach-v0-concat-s0.csv")
+    assert evaluations == read_csv(tmp_path / "grid" / "ToyReach-v0-concat-s0" / "metrics.csv")
+    manifest = json.loads((results / "manifest.json").read_text())
+    assert manifest["cells"] == ["ToyReach-v0-concat-s0", "ToyReach-v0-concat-s1"]
+    assert manifest["command"].startswith("vt-slac ") and manifest["torch"] and manifest["machine"]
+    table = (results / "comparison.md").read_text()
+    # --draw-only runs nothing, also for a cell that has not started
+    assert main([*grid, "--out", str(tmp_path / "grid"), "--draw-only", "--seeds", "0", "1", "2"]) == 0
+    assert not (tmp_path / "grid" / "ToyReach-v0-concat-s2").exists()
+    # a fresh clone: the committed files, no run folders. Nothing trains; the table comes back the same
+    shutil.rmtree(tmp_path / "grid")
+    (results / "comparison.md").unlink()
+    started = time.monotonic()
+    assert main([*grid, "--out", str(tmp_path / "fresh")]) == 0
+    assert time.monotonic() - started < 20
+    assert not (tmp_path / "fresh" / "ToyReach-v0-concat-s0").exists()
+    assert (results / "comparison.md").read_text() == table
+    # a cell kept unfinished runs again, from the start (its checkpoints went with its run folder)
+    facts["finished"] = False
+    (results / "ToyReach-v0-concat-s1.json").write_text(json.dumps(facts))
+    assert main([*grid, "--out", str(tmp_path / "fresh")]) == 0
+    assert (tmp_path / "fresh" / "ToyReach-v0-concat-s1" / "summary.json").is_file()
+    assert not (tmp_path / "fresh" / "ToyReach-v0-concat-s0").exists()
+
+
 def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):
     from vt_robosuite.app import report
 

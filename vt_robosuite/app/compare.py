@@ -6,6 +6,12 @@ paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
 The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
 so the same command can be rerun after an interruption or with more --steps. The cells run in local processes
 (`--jobs` at a time), or as Ray tasks on a cluster with `--ray ADDRESS` (``ray_grid.py``).
+
+`--results DIR` keeps what the grid measured as small files to commit (checkpoints stay in --out): each cell's
+evaluations (``<cell>.csv``, its metrics.csv) and facts (``<cell>.json``: task, encoder, seed, preset, steps
+reached of how many, finished, parameters, hardware), the table, the figure, and ``manifest.json`` (commit,
+command, machine, torch). A cell finished there is not run again, so on a fresh clone the same command redraws the
+figure and table from the committed files, and runs only the cells still missing or unfinished.
 """
 
 from __future__ import annotations
@@ -13,6 +19,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import shlex
 import subprocess
 import sys
 import time
@@ -30,6 +38,7 @@ from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
 FIGURE = "comparison.png"
 TABLE_MD = "comparison.md"
 TABLE_CSV = "comparison.csv"
+RESULTS_MANIFEST = "manifest.json"
 THRESHOLDS = (0.5, 0.8)
 
 
@@ -55,6 +64,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int,
                         help="torch threads per run (default: idle cores // jobs; 1 with --ray, which asks Ray for "
                              "that many CPUs per cell)")
+    parser.add_argument("--results", type=Path,
+                        help="also keep each cell's evaluations and facts, the table, the figure and a manifest "
+                             "here (small files to commit); a cell finished here is not run again")
+    parser.add_argument("--draw-only", action="store_true",
+                        help="run nothing: draw the figure and table (and update --results) from what --out and "
+                             "--results hold now, e.g. while the grid runs elsewhere")
     parser.add_argument("--figure", type=Path, help=f"also copy the figure here (default only <out>/{FIGURE})")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
 
@@ -90,17 +105,30 @@ def _run(args: argparse.Namespace) -> int:
     from vt_robosuite.app.train import auto_threads
 
     threads = args.threads or (1 if args.ray else max(1, auto_threads() // args.jobs))
-    commands = {cell: train_command(cell, out, args, threads) for cell in cells}
+    committed = read_committed(args.results, cells) if args.results else {}
+    # (train_command clears a run folder that died before its first checkpoint: not while only drawing)
+    commands = {} if args.draw_only else {
+        cell: None if _finished_in(committed.get(cell), args) else train_command(cell, out, args, threads)
+        for cell in cells}
     todo = [cell for cell, command in commands.items() if command is not None]
-    print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
+    if args.draw_only:
+        print(f"grid {len(cells)} runs in {out}: drawing what they hold, running nothing")
+    else:
+        print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
 
     def refresh() -> bool:
         """Redraw the figure and table from every run with results so far (after each finished run); False if
         no run has results yet."""
-        results = collect(out, cells)
+        results = {**committed}
+        for cell, result in collect(out, cells).items():  # a run folder's own, unless a committed one got further
+            kept = committed.get(cell)
+            if kept is None or result["finished"] or result["steps"][-1] >= kept["steps"][-1]:
+                results[cell] = result
         if not results:
             return False
         write_outputs(results, out, tasks, encoders)
+        if args.results:
+            publish_results(results, out, args.results, args.preset)
         for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
             if target is not None:
                 target.parent.mkdir(parents=True, exist_ok=True)
@@ -172,25 +200,73 @@ def run_grid(cells: list[Cell], commands: dict, out: Path, jobs: int, on_finishe
 
 
 def collect(out: Path, cells: list[Cell]) -> dict:
-    """results[cell] = {"steps", "success", "wall_per_1k", "params"} for every cell with metrics."""
-
+    """results[cell] = {"rows", "steps", "success", "wall_per_1k", "params", "finished", ...} for every cell with
+    metrics in its run folder."""
     results = {}
     for cell in cells:
         run_dir = out / cell.name
-        if not (run_dir / EVAL_CSV).is_file():
+        if not (run_dir / EVAL_CSV).is_file() or not (rows := read_csv(run_dir / EVAL_CSV)):
             continue
-        rows = read_csv(run_dir / EVAL_CSV)
-        if not rows:
-            continue
-        steps = np.array([float(r["env_steps"]) for r in rows])
-        success = np.array([float(r["eval_success_rate"]) for r in rows])
-        episodes = int(float(rows[-1].get("eval_episodes") or 0))
-        wall = float(rows[-1]["wall_time_s"])
         summary = json.loads((run_dir / SUMMARY_FILE).read_text()) if (run_dir / SUMMARY_FILE).is_file() else {}
-        results[cell] = {"steps": steps, "success": success, "final_episodes": episodes,
-                         "wall_per_1k": 1000 * wall / max(1.0, steps[-1]),
-                         "params": summary.get("parameters"), "finished": bool(summary)}
+        run = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
+        facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
+                 "env_steps": int(float(rows[-1]["env_steps"])),
+                 "target_env_steps": (run.get("schedule") or {}).get("total_env_steps"),
+                 "finished": bool(summary), "parameters": summary.get("parameters"),
+                 "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"])}
+        results[cell] = _result(rows, facts)
     return results
+
+
+def _result(rows: list[dict], facts: dict) -> dict:
+    steps = np.array([float(r["env_steps"]) for r in rows])
+    return {"rows": rows, "facts": facts, "steps": steps,
+            "success": np.array([float(r["eval_success_rate"]) for r in rows]),
+            "final_episodes": int(float(rows[-1].get("eval_episodes") or 0)),
+            "wall_per_1k": 1000 * float(rows[-1]["wall_time_s"]) / max(1.0, steps[-1]),
+            "params": facts.get("parameters"), "finished": bool(facts.get("finished"))}
+
+
+# --- the committed results (--results) ---------------------------------------------------------------------------------
+def publish_results(results: dict, out: Path, results_dir: Path, preset: str) -> None:
+    """Write what the grid measured into ``results_dir``: <cell>.csv and <cell>.json per cell, the table, the
+    figure and manifest.json (the module docstring)."""
+    from vt_robosuite.app.report import cpu_model, source_commit
+
+    results_dir.mkdir(parents=True, exist_ok=True)
+    for cell, result in results.items():
+        with open(results_dir / f"{cell.name}.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, list(result["rows"][0]))
+            writer.writeheader()
+            writer.writerows(result["rows"])
+        facts = {**result["facts"], "preset": result["facts"].get("preset") or preset}
+        (results_dir / f"{cell.name}.json").write_text(json.dumps(facts, indent=2) + "\n")
+    for name in (FIGURE, TABLE_MD, TABLE_CSV):
+        (results_dir / name).write_bytes((out / name).read_bytes())
+    import torch
+
+    manifest = {"commit": source_commit(), "command": "vt-slac " + shlex.join(sys.argv[1:]),
+                "machine": f"{cpu_model()}, {os.cpu_count()} cores", "torch": torch.__version__,
+                "cells": sorted(cell.name for cell in results)}
+    (results_dir / RESULTS_MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+
+
+def read_committed(results_dir: Path, cells: list[Cell]) -> dict:
+    """The results ``publish_results`` kept for ``cells`` (those with both files)."""
+    results = {}
+    for cell in cells:
+        table, facts = results_dir / f"{cell.name}.csv", results_dir / f"{cell.name}.json"
+        if table.is_file() and facts.is_file() and (rows := read_csv(table)):
+            results[cell] = _result(rows, json.loads(facts.read_text()))
+    return results
+
+
+def _finished_in(result: dict | None, args) -> bool:
+    """Whether a committed cell is finished at the steps asked (the preset's when --steps is not given)."""
+    if result is None or not result["finished"]:
+        return False
+    facts = result["facts"]
+    return facts.get("preset") == args.preset and facts["env_steps"] >= (args.steps or facts["target_env_steps"])
 
 
 def steps_to(threshold: float, grid: np.ndarray, mean: np.ndarray) -> float | None:

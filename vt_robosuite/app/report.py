@@ -26,6 +26,26 @@ def write_curve(run_dir: Path, baseline: dict | None, title: str) -> None:
         plot_run_curve(rows, baseline, run_dir / CURVE_FILE, title, read_csv(run_dir / TRAIN_CSV))
 
 
+#: what a measured figure depends on, relative to the checkout: a change here marks the commit "-dirty"
+SOURCE_PATHS = ("policies", "vt_robosuite", "lerobot_env", "benchmarks", "tests", "pyproject.toml", "uv.lock")
+
+
+def source_commit() -> str:
+    """The commit of the checkout this package runs from, with ``-dirty`` when its code (packages, benchmarks, tests;
+    not the docs or the results) differs from it; "unknown" outside a git checkout (an installed wheel)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS],
+                               cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
+
+
 def cpu_model() -> str:
     """The CPU model as /proc/cpuinfo names it (the figures depend on it most), else what platform knows."""
     try:
