@@ -39,6 +39,7 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
         ax_s.axhline(baseline["success_rate"], color="C3", ls="--", label="random policy (this run)")
         ax_r.axhline(baseline["return_mean"], color="C3", ls="--", label="random policy (this run)")
     ax_s.set(xlabel="env steps", ylabel="eval success rate", ylim=(-0.03, 1.03), title="success")
+    _score_axis(ax_s)
     ax_r.set(xlabel="env steps", ylabel="return (eval: mean ± std)", title="return")
     for ax in (ax_s, ax_r):
         ax.grid(alpha=0.3)
@@ -64,10 +65,19 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate")
         ax.set(title=task, xlabel="env steps", ylabel=metric.replace("_", " "))
         if metric == "eval_success_rate":
             ax.set_ylim(-0.03, 1.03)
+            # the seed paper's axis: score = 25 x success rate
+            _score_axis(ax)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _score_axis(ax) -> None:
+    """The seed paper's score (25 x success rate) as a second y axis beside a success-rate axis."""
+    from vt_robosuite.app.rollout import SCORE_PER_SUCCESS as k
+
+    ax.secondary_yaxis("right", functions=(lambda x: k * x, lambda y: y / k)).set_ylabel("score (25 x success)")
 
 
 def align_seeds(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
