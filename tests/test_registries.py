@@ -45,7 +45,7 @@ def test_a_new_task_is_one_registry_row(new_task):
     finally:
         env.close()
     assert NEW_TASK in valid_tasks() and resolve_task(f"vt_robosuite/{NEW_TASK}") == NEW_TASK
-    app_env = make_env(NEW_TASK, train=True, camera_size=24)  # toy-like: no curriculum or occlusion argument
+    app_env = make_env(NEW_TASK, camera_size=24, curriculum=True)  # toy-like: no curriculum or occlusion argument
     app_env.close()
     config = VTRobosuiteEnv(task=NEW_TASK)  # the LeRobot env type: shapes and instruction from the row
     assert config.shapes == (24, 5, 2) and config.task_description == new_task.description

@@ -66,7 +66,7 @@ def collect_expert_demos(task: str, episodes: int, noise: float, seed: int, came
     """``episodes`` episodes of the task's scripted expert, in the evaluation condition, on seeds of their own."""
     from vt_robosuite.envs.experts import make_expert
 
-    env = make_env(task, train=False, camera_size=camera_size)
+    env = make_env(task, camera_size=camera_size)
     recorded = []
     try:
         expert = make_expert(env, noise=noise, seed=seed + DEMO_SEED_OFFSET)

@@ -68,7 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     slac = load_pretrained_policy(policy_dir, args.device)
     slac.eval()
     camera = int(slac.config.image_size)
-    env = make_env(task, train=False, camera_size=camera, occlusion=args.occlusion)
+    env = make_env(task, camera_size=camera, occlusion=args.occlusion)
     action_dim = int(env.action_space.shape[0])
     if slac.action_dim != action_dim:
         raise UsageError(f"the policy in {policy_dir} acts in {slac.action_dim} dimensions, "

@@ -20,8 +20,8 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
                    train_rows: list[dict] | None = None) -> None:
     """Eval success rate and return against env steps, with the random policy measured in the same run as a line.
 
-    `train_rows` (train_episodes.csv) adds the training episodes' return, faint: they use the stochastic actor and,
-    for DoorOpen, the curriculum's partly open door, so they are not comparable to the evaluation, only a trend."""
+    `train_rows` (train_episodes.csv) adds the training episodes' return, faint: they use the stochastic actor (and,
+    for DoorOpen under the paper preset, the curriculum's partly open door), so they show a trend, not the evaluation."""
     plt = _pyplot()
     steps = np.array([float(r["env_steps"]) for r in rows])
     success = np.array([float(r["eval_success_rate"]) for r in rows])
@@ -34,7 +34,7 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
     if train_rows:
         train_steps = np.array([float(r["env_steps"]) for r in train_rows])
         train_returns = np.array([float(r["episode_return"]) for r in train_rows])
-        ax_r.plot(train_steps, train_returns, ".", color="0.6", ms=3, label="training episodes (curriculum)")
+        ax_r.plot(train_steps, train_returns, ".", color="0.6", ms=3, label="training episodes")
     if baseline:
         ax_s.axhline(baseline["success_rate"], color="C3", ls="--", label="random policy (this run)")
         ax_r.axhline(baseline["return_mean"], color="C3", ls="--", label="random policy (this run)")

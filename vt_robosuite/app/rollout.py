@@ -106,7 +106,7 @@ def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, 
     from vt_robosuite.app.tasks import make_env
     from vt_robosuite.app.video import compose_frames, write_video
 
-    env = make_env(task, train=False, camera_size=camera_size, occlusion=occlusion, render=True)
+    env = make_env(task, camera_size=camera_size, occlusion=occlusion, render=True)
     was_training = slac.training
     slac.eval()
     try:

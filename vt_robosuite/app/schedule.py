@@ -36,6 +36,12 @@ class Schedule:
     # dataset recorded by `vt-slac record` (its folder or Hub id)
     demos: str = "none"
     demo_noise: float = 0.1
+    # DoorOpen's curriculum (training episodes start with the door partly open, U(0, 0.6) rad; evaluation is always
+    # closed). Off in the CPU presets: in this port random actions already open the closed door in 30 % of episodes
+    # (benchmarks/task_signal.py), while from a partly open door they push it shut in 72 % (by > 0.1 rad, 40
+    # random episodes), so a curriculum start teaches "back away and keep the angle you were given", which scores
+    # better than random there and never opens a closed door (docs/training.md). The paper preset keeps it.
+    curriculum: bool = False
     slac_overrides: dict = field(default_factory=dict)
 
 
@@ -49,6 +55,7 @@ def _paper(task: str) -> Schedule:
         initial_random_steps=warmup,
         pretrain_model_updates=warmup,
         checkpoint_every_steps=10_000,
+        curriculum=True,
     )
 
 

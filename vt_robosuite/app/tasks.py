@@ -40,8 +40,10 @@ def resolve_encoder(name: str) -> str:
     return name
 
 
-def make_env(task: str, *, train: bool, camera_size: int, occlusion: str | None = None, render: bool = False):
-    """A task's gymnasium env. Training envs use the curriculum (DoorOpen starts partly open); eval envs never do.
+def make_env(task: str, *, camera_size: int, curriculum: bool = False, occlusion: str | None = None,
+             render: bool = False):
+    """A task's gymnasium env. ``curriculum``: DoorOpen's episodes start partly open (training only, when the
+    schedule asks for it); evaluation envs never use it.
 
     Only keyword arguments the task's constructor accepts are passed, so the toy task (which has no occluders or
     curriculum) goes through the same path as the robosuite tasks.
@@ -49,7 +51,7 @@ def make_env(task: str, *, train: bool, camera_size: int, occlusion: str | None 
     import vt_robosuite
     from vt_robosuite.envs.registration import load, task_spec
 
-    wanted = {"camera_size": camera_size, "curriculum": bool(train)}
+    wanted = {"camera_size": camera_size, "curriculum": bool(curriculum)}
     if occlusion is not None:
         wanted["occlusion"] = occlusion
     parameters = inspect.signature(load(task_spec(task).entry_point)).parameters.values()

@@ -45,8 +45,8 @@ class Trainer:
         self.last_eval: dict | None = None
         self.action_rng = np.random.default_rng(config.seed)
         self._seed_everything(config.seed)
-        self.env = make_env(config.task, train=True, camera_size=self.schedule.camera_size)
-        self.eval_env = make_env(config.task, train=False, camera_size=self.schedule.camera_size)
+        self.env = make_env(config.task, camera_size=self.schedule.camera_size, curriculum=self.schedule.curriculum)
+        self.eval_env = make_env(config.task, camera_size=self.schedule.camera_size)
         obs_space = self.env.observation_space
         action_dim = int(np.prod(self.env.action_space.shape))
         history_len = int(obs_space["wrench_history"].shape[0])
