@@ -242,11 +242,11 @@ def test_occluders_never_collide(level, expected):
             # occluders are visible in the camera (they change the picture) and only visual
             if level != "none":
                 e.reset(seed=seed)
-                with_occ = task._camera.render()
+                with_occ = task._cameras.observation()
                 saved = m.geom_pos[list(ids)].copy()
                 m.geom_pos[list(ids)] = [0, 0, -5]
                 mujoco.mj_forward(m, d)
-                plain = task._camera.render()
+                plain = task._cameras.observation()
                 m.geom_pos[list(ids)] = saved
                 mujoco.mj_forward(m, d)
                 assert np.mean(np.any(with_occ != plain, axis=-1)) > 0.005

@@ -209,11 +209,13 @@ def collect(out: Path, cells: list[Cell]) -> dict:
             continue
         summary = json.loads((run_dir / SUMMARY_FILE).read_text()) if (run_dir / SUMMARY_FILE).is_file() else {}
         run = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
+        schedule = run.get("schedule") or {}
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
-                 "env_steps": int(float(rows[-1]["env_steps"])),
-                 "target_env_steps": (run.get("schedule") or {}).get("total_env_steps"),
+                 "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
+                 "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
                  "finished": bool(summary), "parameters": summary.get("parameters"),
-                 "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"])}
+                 "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
+                 "commit": summary.get("commit")}  # of the code that finished the run
         results[cell] = _result(rows, facts)
     return results
 

@@ -36,11 +36,10 @@ class Schedule:
     # dataset recorded by `vt-slac record` (its folder or Hub id)
     demos: str = "none"
     demo_noise: float = 0.1
-    # DoorOpen's curriculum (training episodes start with the door partly open, U(0, 0.6) rad; evaluation is always
-    # closed). Off in the CPU presets: in this port random actions already open the closed door in 30 % of episodes
-    # (benchmarks/task_signal.py), while from a partly open door they push it shut in 72 % (by > 0.1 rad, 40
-    # random episodes), so a curriculum start teaches "back away and keep the angle you were given", which scores
-    # better than random there and never opens a closed door (docs/training.md). The paper preset keeps it.
+    # DoorOpen's curriculum (training episodes start with the door partly open, U(0, 0.6) rad, the original's;
+    # evaluation is always closed). Without demonstrations it misleads: random actions open the closed door often
+    # enough on their own, but push a partly open one shut, so backing away from the door earns more than
+    # exploring (benchmarks/door_curriculum.py, docs/training.md) and never opens a closed door.
     curriculum: bool = False
     slac_overrides: dict = field(default_factory=dict)
 
@@ -78,6 +77,7 @@ def _cpu_quick(task: str) -> Schedule:
         camera_size=64,
         time_budget_s=870.0,
         demos="expert:20" if task_spec(task).expert else "none",
+        curriculum=True,  # the demonstrations teach hooking first; the measured main job learns with it
         # vtt: 16-px patches tile the 64-px image (4x4 = 16 image tokens; the paper's 14-px patches need 84 or 56)
         # Imitation first: a behaviour-cloning weight 2.5x TD3+BC's and a low start temperature, so that the actor
         # and its exploration stay with the demonstrations while the critics are still noisy

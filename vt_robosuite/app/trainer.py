@@ -388,7 +388,7 @@ class Trainer:
                    "random_baseline": self.baseline, "parameters": report.count_parameters(self.slac),
                    "target_env_steps": self.schedule.total_env_steps, "stopped_by_time_budget": self.stopped_by_budget,
                    "process_wall_time_s": round(report.process_age_s(), 1), "hardware": report.hardware(self.device),
-                   "video": str(video) if video else None}
+                   "commit": report.source_commit(), "video": str(video) if video else None}
         (self.run_dir / report.SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
                     f"{self.last_eval['success_rate']:.2f} (random {self.baseline['success_rate']:.2f}); "

@@ -39,8 +39,7 @@ from robosuite.models.tasks import ManipulationTask
 from vt_robosuite.envs.controller import ACTION_STEP, FastOSC, osc_position_config, place_hand_at
 from vt_robosuite.envs.objects import disable_robot_self_collision, robot_geom_ids
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
-from vt_robosuite.envs.rendering import (OBS_GROUPS, VIDEO_GROUPS, FastCamera, cull_offview_scenery, lookat_quat,
-                                         show_light_robot)
+from vt_robosuite.envs.rendering import TaskCameras, cull_offview_scenery, lookat_quat, show_light_robot
 from vt_robosuite.envs.wrench import WristSensor
 
 # the one home of the control rate and of K, which the registry's shapes read without importing robosuite
@@ -98,8 +97,7 @@ class VTManipulationEnv(ManipulationEnv):
         self.curriculum = bool(curriculum)
         self.force_noise_std = float(force_noise_std)
         self.torque_noise_std = float(torque_noise_std)
-        self._camera = None
-        self._video_camera = None
+        self._cameras = None
         self.wrench_history = None
         self._contact = False
         # robosuite seeds self.rng at construction; our episode generator is the same object (samplers hold it).
@@ -166,7 +164,11 @@ class VTManipulationEnv(ManipulationEnv):
         m = self.sim.model._model
         robot = robot_geom_ids(m)
         disable_robot_self_collision(m)
-        self._robot_proxy_geoms = show_light_robot(m, robot)
+        if self._cameras is not None:  # a rebuilt simulation: the old cameras render the old model
+            self._cameras.close()
+        video = "vt_videoview" if self.video_camera_pos is not None else TASK_CAMERA
+        self._cameras = TaskCameras(m, self.sim.data._data, TASK_CAMERA, video, camera_size=self.camera_size,
+                                    render_size=self.render_size, cull=show_light_robot(m, robot))
 
     def _setup_references(self):
         super()._setup_references()
@@ -354,14 +356,9 @@ class VTManipulationEnv(ManipulationEnv):
 
     # ------------------------------------------------------------------ observations
     def _get_observations(self, force_update=False):
-        if self._camera is None:
-            self._camera = FastCamera(
-                self.sim.model._model, self.sim.data._data, TASK_CAMERA, self.camera_size, self.camera_size, OBS_GROUPS,
-                cull=self._robot_proxy_geoms,
-            )
         hist = self.wrench_history if self.wrench_history is not None else np.zeros((WRENCH_SAMPLES, 6), np.float32)
         return OrderedDict(
-            pixels=self._camera.render(),
+            pixels=self._cameras.observation(),
             wrench=hist[-1].copy(),
             wrench_history=hist.copy(),
             agent_pos=self.agent_pos(),
@@ -386,25 +383,13 @@ class VTManipulationEnv(ManipulationEnv):
 
     def render_frame(self, size: int | None = None) -> np.ndarray:
         """A larger RGB frame for videos: full visual meshes, shadows and 4x MSAA, from the video camera."""
-        if self._video_camera is None:
-            cam = "vt_videoview" if self.video_camera_pos is not None else TASK_CAMERA
-            s = int(size or self.render_size)
-            self._video_camera = FastCamera(
-                self.sim.model._model, self.sim.data._data, cam, s, s, VIDEO_GROUPS, msaa=4, shadows=True
-            )
-        return self._video_camera.render()
+        return self._cameras.video_frame(size)
 
     def render_observation_camera(self, size: int) -> np.ndarray:
         """The observation camera's view (same geom groups as ``pixels``) at another resolution."""
-        cam = FastCamera(self.sim.model._model, self.sim.data._data, TASK_CAMERA, size, size, OBS_GROUPS)
-        try:
-            return cam.render()
-        finally:
-            cam.close()
+        return self._cameras.observation_at(size)
 
     def close(self):
-        for cam in (self._camera, self._video_camera):
-            if cam is not None:
-                cam.close()
-        self._camera = self._video_camera = None
+        if self._cameras is not None:
+            self._cameras.close()
         super().close()

@@ -196,3 +196,43 @@ class FastCamera:
             self.close()
         except Exception:  # noqa: BLE001 - GL may already be gone
             pass
+
+
+class TaskCameras:
+    """A task's cameras, each made on first use: the observation camera (``pixels``: the light robot, no shadows,
+    moving robot geoms culled outside the view) and the video camera (``render()``: full visual meshes, shadows,
+    4x MSAA), plus one-off renders of the observation camera at another size."""
+
+    def __init__(self, model, data, observation_camera: str, video_camera: str, *, camera_size: int,
+                 render_size: int, cull):
+        self._model, self._data, self._cull = model, data, cull
+        self._names = (observation_camera, video_camera)
+        self._sizes = (int(camera_size), int(render_size))
+        self._observation = self._video = None
+
+    def observation(self) -> np.ndarray:
+        if self._observation is None:
+            n = self._sizes[0]
+            self._observation = FastCamera(self._model, self._data, self._names[0], n, n, OBS_GROUPS, cull=self._cull)
+        return self._observation.render()
+
+    def video_frame(self, size: int | None = None) -> np.ndarray:
+        """A frame of the video camera (its size is fixed by the first call: ``size`` or the render size)."""
+        if self._video is None:
+            n = int(size or self._sizes[1])
+            self._video = FastCamera(self._model, self._data, self._names[1], n, n, VIDEO_GROUPS, msaa=4, shadows=True)
+        return self._video.render()
+
+    def observation_at(self, size: int) -> np.ndarray:
+        """The observation camera's view (same geom groups as ``pixels``) at another resolution."""
+        camera = FastCamera(self._model, self._data, self._names[0], size, size, OBS_GROUPS)
+        try:
+            return camera.render()
+        finally:
+            camera.close()
+
+    def close(self) -> None:
+        for camera in (self._observation, self._video):
+            if camera is not None:
+                camera.close()
+        self._observation = self._video = None
