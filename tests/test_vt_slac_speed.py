@@ -64,7 +64,7 @@ def _rel_l2(x, ref):
 
 
 NATIVE_BF16 = computes_bf16_natively(torch.device("cpu"))
-needs_native_bf16 = pytest.mark.skipif(not NATIVE_BF16, reason="this CPU has no native bfloat16 kernels (AVX-512 or AMX)")
+needs_native_bf16 = pytest.mark.skipif(not NATIVE_BF16, reason="this CPU has no native bfloat16 kernels (AVX-512 BF16 or AMX)")
 
 
 @needs_native_bf16
@@ -100,6 +100,15 @@ def test_nhwc_conv_activations_match_nchw(encoder):
     fast.update_model(batch)
     assert all(p.is_contiguous() for p in fast.parameters())
     assert all(t.is_contiguous() for state in fast.optimizers["model"].state.values() for t in state.values())
+
+
+@pytest.mark.skipif(not Path("/proc/cpuinfo").is_file(), reason="reads the CPU's flags from /proc/cpuinfo")
+def test_native_bf16_means_the_bf16_instructions_not_oneDNN_emulation():
+    # oneDNN's own test also says yes on plain AVX-512, where bf16 is emulated and an update half as fast as fp32
+    flags = next(line.split(":", 1)[1].split() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                 if line.startswith("flags"))
+    has_instructions = "avx512_bf16" in flags or "amx_tile" in flags
+    assert NATIVE_BF16 == (has_instructions and torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
 def test_precision_is_a_run_time_choice_not_a_config_field():

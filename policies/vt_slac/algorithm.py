@@ -116,7 +116,7 @@ class SLAC(nn.Module):
             return computes_bf16_natively(self.device)
         if self.precision == "bf16" and not computes_bf16_natively(self.device):
             raise RuntimeError(f"precision='bf16': this {self.device.type} has no native bfloat16 kernels (on a CPU: "
-                               "AVX-512 or AMX); use precision='auto' or 'fp32'")
+                               "AVX-512 BF16 or AMX); use precision='auto' or 'fp32'")
         return self.precision == "bf16"
 
     def _encoder_precision(self):

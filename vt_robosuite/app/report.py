@@ -47,12 +47,19 @@ def source_commit() -> str:
 
 
 def cpu_model() -> str:
-    """The CPU model as /proc/cpuinfo names it (the figures depend on it most), else what platform knows."""
+    """The CPU model as /proc/cpuinfo names it, with the widest vector instructions it has for bfloat16 (the
+    figures depend on both: one model name covers Xeons with AMX and Xeons with plain AVX-512, whose bf16 matmuls
+    differ many-fold), else what platform knows."""
     try:
         with open("/proc/cpuinfo") as cpuinfo:
-            return next(line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name"))
+            lines = cpuinfo.readlines()
+        name = next(line.split(":", 1)[1].strip() for line in lines if line.startswith("model name"))
+        flags = set(next((line.split(":", 1)[1].split() for line in lines if line.startswith("flags")), []))
     except (OSError, StopIteration):
         return platform.processor() or platform.machine()
+    isa = next((label for flag, label in (("amx_tile", "AMX"), ("avx512_bf16", "AVX-512 BF16"),
+                                         ("avx512f", "AVX-512, no BF16"), ("avx2", "AVX2")) if flag in flags), None)
+    return f"{name} ({isa})" if isa else name
 
 
 def hardware(device: str) -> str:
