@@ -35,6 +35,7 @@ def test_import_direction(module, forbidden):
         # a run's report and its resumable state are the trainer's parts, not the other way round
         ("vt_robosuite.app.report", {"vt_robosuite.app.trainer", "torch"}),
         ("vt_robosuite.app.run_state", {"vt_robosuite.app.trainer"}),
+        ("vt_robosuite.app.progress", {"vt_robosuite.app.trainer", "torch"}),
         # the env's parts (controller, wrist readout, rendering, objects) know no learning code
         ("vt_robosuite.envs.base", {"torch", "vt_slac", "lerobot", "vt_robosuite.app"}),
         ("vt_robosuite.app.repo_ids", {"vt_robosuite.app.hub", "vt_robosuite.app.cards", "torch"}),

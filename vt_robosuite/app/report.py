@@ -4,6 +4,7 @@ hardware line to its result."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import time
@@ -24,6 +25,20 @@ def write_curve(run_dir: Path, baseline: dict | None, title: str) -> None:
     rows = read_csv(run_dir / EVAL_CSV)
     if rows:
         plot_run_curve(rows, baseline, run_dir / CURVE_FILE, title, read_csv(run_dir / TRAIN_CSV))
+
+
+def write_summary(run_dir: Path, config, counters: dict, *, final_eval: dict, baseline: dict, policy,
+                  stopped_by_budget: bool, video: Path | None) -> Path:
+    """summary.json, the mark of a finished run: its counters, final evaluation beside the random baseline,
+    parameters, hardware, commit and video. ``config`` is the run's ``RunConfig``."""
+    summary = {"run_dir": str(run_dir), "task": config.task, "encoder": config.encoder, "seed": config.seed,
+               "counters": counters, "final_eval": final_eval, "random_baseline": baseline,
+               "parameters": count_parameters(policy), "target_env_steps": config.schedule.total_env_steps,
+               "stopped_by_time_budget": stopped_by_budget, "process_wall_time_s": round(process_age_s(), 1),
+               "hardware": hardware(config.device), "commit": source_commit(), "video": str(video) if video else None}
+    path = run_dir / SUMMARY_FILE
+    path.write_text(json.dumps(summary, indent=2))
+    return path
 
 
 #: what a measured figure depends on, relative to the checkout: a change here marks the commit "-dirty"

@@ -19,6 +19,7 @@ from vt_robosuite.app.demos import (collect_expert_demos, demo_replay, fill_demo
                                     resolve_dataset)
 from vt_robosuite.app import report
 from vt_robosuite.app.metrics import RunLogger
+from vt_robosuite.app.progress import Progress
 from vt_robosuite.app.run_config import RunConfig
 from vt_robosuite.app.run_state import STATE_VERSION, Counters, capture_rng, check_resume_fits, restore_rng
 from vt_robosuite.app.tasks import make_env
@@ -174,7 +175,9 @@ class Trainer:
         self._wall_at_start = self.counters.wall_time_s
         self.counters.sessions += 1
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        self._bar = self._make_bar()
+        c = self.counters
+        self._progress = Progress(self.schedule.total_env_steps, c.env_steps, c.model_updates + c.actor_critic_updates,
+                                  enabled=self.progress)
         try:
             if self.baseline is None:
                 self._measure_baseline()
@@ -196,7 +199,7 @@ class Trainer:
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
-            self._bar.close()
+            self._progress.close()
             self.logger.close()
             self.env.close()
             self.eval_env.close()
@@ -207,7 +210,7 @@ class Trainer:
         self.stop_signal = signal.Signals(signum).name
 
     def _measure_baseline(self) -> None:
-        self._bar.set_description("random baseline")
+        self._progress.phase("random baseline")
         summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config),
                                           action_seed=self.config.seed + 7)
         self.baseline = summary.as_dict()
@@ -219,12 +222,12 @@ class Trainer:
     def _collect_demos(self) -> None:
         source, s = self.demo_source, self.schedule
         if source.kind == "expert":
-            self._bar.set_description("expert demos")
+            self._progress.phase("expert demos")
             episodes = collect_expert_demos(self.config.task, source.episodes, s.demo_noise, self.config.seed,
                                             s.camera_size)
             origin = f"expert episodes, action noise {s.demo_noise}"
         else:
-            self._bar.set_description("reading demos")
+            self._progress.phase("reading demos")
             episodes = load_dataset_demos(resolve_dataset(source.dataset))
             origin = f"episodes of {source.dataset}"
         self.demos = fill_demo_replay(episodes, like=self.replay, seed=self.config.seed + 1)
@@ -273,7 +276,7 @@ class Trainer:
 
     def _pretrain(self) -> None:
         s, c = self.schedule, self.counters
-        self._bar.set_description("model pre-training")
+        self._progress.phase("model pre-training")
         report_every = max(1, s.pretrain_model_updates // 50)
         while c.pretrain_updates < s.pretrain_model_updates and self.stop_signal is None:
             self._update_model()
@@ -300,7 +303,7 @@ class Trainer:
         self.history.append(action, obs)
         if not collecting and c.env_steps % s.update_every == 0 and self._replay_ready():
             self._update_round()
-        self._bar.update(1)
+        self._progress.step()
         checkpoint_due = c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps
         if terminated or truncated:
             c.episodes += 1
@@ -343,7 +346,7 @@ class Trainer:
 
     def _evaluate(self) -> None:
         c = self.counters
-        self._bar.set_description("evaluating")
+        self._progress.phase("evaluating")
         started = time.monotonic()
         summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config))
         self._last_eval_seconds = time.monotonic() - started
@@ -383,20 +386,15 @@ class Trainer:
             return 1
         self._write_curve()
         self._sync_wall_time()
-        summary = {"run_dir": str(self.run_dir), "task": self.config.task, "encoder": self.config.encoder,
-                   "seed": self.config.seed, "counters": asdict(c), "final_eval": self.last_eval,
-                   "random_baseline": self.baseline, "parameters": report.count_parameters(self.slac),
-                   "target_env_steps": self.schedule.total_env_steps, "stopped_by_time_budget": self.stopped_by_budget,
-                   "process_wall_time_s": round(report.process_age_s(), 1), "hardware": report.hardware(self.device),
-                   "commit": report.source_commit(), "video": str(video) if video else None}
-        (self.run_dir / report.SUMMARY_FILE).write_text(json.dumps(summary, indent=2))
+        report.write_summary(self.run_dir, self.config, asdict(c), final_eval=self.last_eval, baseline=self.baseline,
+                             policy=self.slac, stopped_by_budget=self.stopped_by_budget, video=video)
         self._print(f"done: {c.env_steps} env steps in {c.wall_time_s / 60:.1f} min; final success "
                     f"{self.last_eval['success_rate']:.2f} (random {self.baseline['success_rate']:.2f}); "
                     f"run folder {self.run_dir}")
         return 0
 
     def _record_video(self) -> Path | None:
-        self._bar.set_description("recording video")
+        self._progress.phase("recording video")
         return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config),
                                             self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size)[1]
 
@@ -409,29 +407,14 @@ class Trainer:
     def _sync_wall_time(self) -> None:
         self.counters.wall_time_s = self._wall_at_start + time.monotonic() - self._session_start
 
-    def _make_bar(self):
-        from tqdm import tqdm
-
-        return tqdm(total=self.schedule.total_env_steps, initial=self.counters.env_steps, unit="step",
-                    disable=not self.progress, dynamic_ncols=True, smoothing=0.05)
-
-    def _refresh_bar(self, description: str | None = None) -> None:
+    def _refresh_bar(self, phase: str | None = None) -> None:
         c = self.counters
-        elapsed = max(1e-6, time.monotonic() - self._session_start)
-        updates = c.model_updates + c.actor_critic_updates - self._updates_at_start()
-        postfix = {"upd/s": f"{updates / elapsed:.1f}",
-                   "eval": "-" if self.last_eval is None else f"{self.last_eval['success_rate']:.2f}"}
-        self._bar.set_description(description or ("collecting" if self._collecting() else "learning"))
-        self._bar.set_postfix(postfix, refresh=False)
-        self._bar.refresh()
-
-    def _updates_at_start(self) -> int:
-        if not hasattr(self, "_updates_start"):
-            self._updates_start = self.counters.model_updates + self.counters.actor_critic_updates
-        return self._updates_start
+        self._progress.show(phase or ("collecting" if self._collecting() else "learning"),
+                            c.model_updates + c.actor_critic_updates,
+                            None if self.last_eval is None else self.last_eval["success_rate"])
 
     def _print(self, message: str) -> None:
-        self._bar.write(message) if self.progress else print(message, flush=True)
+        self._progress.print(message)
 
 
 def _floats(values: dict) -> dict:
