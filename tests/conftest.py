@@ -15,7 +15,7 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """The learning tests (test_learning_*.py, up to 11 min each on a 2 GHz Xeon) first, then the other slow ones,
+    """The learning tests (test_learning_*.py, up to 12 min each on a 2 GHz Xeon) first, then the other slow ones,
     then the rest: the longest work starts at once on one worker while the others take the short tests, instead of
     one long test running alone at the end."""
     def rank(item) -> tuple[bool, bool]:

@@ -389,16 +389,18 @@ def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path
 @pytest.mark.slow
 def test_compare_runs_its_cells_on_a_local_ray_instance_and_resumes_a_started_cell(tmp_path):
     """--ray local: each cell is a Ray task (one CPU each) on a Ray instance started for the grid. A cell stopped
-    after its first checkpoint is resumed from it by the resubmitted grid, the finished one is reused."""
+    after its first checkpoint (here by the local runner) is resumed from it, a new one starts fresh.
+
+    One Ray start per test: Ray gives a starting node a fixed 30 s to register, which a second start on a machine
+    busy with the other test worker once overran."""
     pytest.importorskip("ray")
     out = tmp_path / "grid"
-    base = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--out", str(out), "--ray", "local",
-            *SETS, "--set", "video=false"]
-    assert main([*base, "--seeds", "0", "1", "--steps", "100"]) == 0  # both cells to their first checkpoint
-    for seed in (0, 1):
-        assert ckpt.find_checkpoint(out / f"ToyReach-v0-concat-s{seed}", quiet=True).name.startswith("step_000000100")
-    assert main([*base, "--seeds", "0", "1", "--steps", "200"]) == 0  # both resume to 200
+    base = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--out", str(out), *SETS, "--set",
+            "video=false"]
+    assert main([*base, "--seeds", "0", "--steps", "100"]) == 0  # seed 0 to its first checkpoint, no Ray
+    assert ckpt.find_checkpoint(out / "ToyReach-v0-concat-s0", quiet=True).name.startswith("step_000000100")
+    assert main([*base, "--ray", "local", "--seeds", "0", "1", "--steps", "200"]) == 0
     logs = {seed: (out / "logs" / f"ToyReach-v0-concat-s{seed}.log").read_text() for seed in (0, 1)}
-    assert all("resuming" in log for log in logs.values()), logs
+    assert logs[0].count("resuming") == 1 and "resuming" not in logs[1], logs  # seed 0 resumed, seed 1 fresh
     rows = read_csv(out / "comparison.csv")
     assert [(r["encoder"], r["seeds"], r["env_steps"]) for r in rows] == [("concat", "2", "200")]
