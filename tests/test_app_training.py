@@ -386,6 +386,33 @@ def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path
                for k in ("images", "actions", "rewards", "episode_step"))
 
 
+def test_a_local_ray_start_that_timed_out_is_cleaned_up_and_tried_again():
+    """Ray's node registration has a fixed 30 s: a start that ran out (here a stand-in that spawns a process and
+    raises Ray's exception) has its processes killed, and the next start is the one kept."""
+    import subprocess
+    import sys
+    from types import SimpleNamespace
+
+    import psutil
+
+    from vt_robosuite.app.ray_grid import start_local_ray
+
+    spawned = []
+
+    def init(**kwargs):
+        if not spawned:
+            spawned.append(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]))
+            raise Exception("The current node timed out during startup. This could happen because ...")
+
+    def broken_init(**kwargs):
+        raise ValueError("another failure")
+
+    start_local_ray(SimpleNamespace(init=init))
+    assert len(spawned) == 1 and not psutil.pid_exists(spawned[0].pid)  # killed and reaped, not left running
+    with pytest.raises(ValueError, match="another failure"):  # anything else is raised at once
+        start_local_ray(SimpleNamespace(init=broken_init))
+
+
 @pytest.mark.slow
 def test_compare_runs_its_cells_on_a_local_ray_instance_and_resumes_a_started_cell(tmp_path):
     """--ray local: each cell is a Ray task (one CPU each) on a Ray instance started for the grid. A cell stopped

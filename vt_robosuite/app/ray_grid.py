@@ -27,6 +27,34 @@ def _run_cell(command: list[str], log_path: str) -> int:
         return subprocess.run([sys.executable, *command[1:]], stdout=log, stderr=subprocess.STDOUT).returncode
 
 
+def start_local_ray(ray, attempts: int = 3) -> None:
+    """`ray.init()` for --ray local, tried again when the node did not come up in time.
+
+    Ray gives a starting node a fixed 30 s (not configurable) for its raylet to register, and the raylet first waits
+    for two Python agents to start: on a 2-core machine busy with other work that can run out. The processes a
+    failed start spawned are this process's new children; they are killed before the next try."""
+    import psutil
+
+    me = psutil.Process()
+    before = {child.pid for child in me.children(recursive=True)}
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(include_dashboard=False, log_to_driver=False)
+            return
+        except Exception as error:  # Ray raises a bare Exception for this one
+            if "timed out during startup" not in str(error) or attempt == attempts:
+                raise
+        spawned = [child for child in me.children(recursive=True) if child.pid not in before]
+        for child in spawned:
+            try:
+                child.kill()
+            except psutil.NoSuchProcess:
+                pass
+        psutil.wait_procs(spawned, timeout=10)
+        print(f"the local Ray node did not register within Ray's 30 s (a busy machine?): start {attempt + 1} of "
+              f"{attempts}", flush=True)
+
+
 def run_grid_on_ray(cells: list, commands: dict, out: Path, address: str, cpus_per_cell: int, gpus_per_cell: int,
                     on_finished=None) -> list:
     """Submit every cell's command as a Ray task and wait for them all; ``on_finished`` after each. Returns the
@@ -46,7 +74,7 @@ def run_grid_on_ray(cells: list, commands: dict, out: Path, address: str, cpus_p
     started_here = not ray.is_initialized()
     if started_here:
         if address == LOCAL:
-            ray.init(include_dashboard=False, log_to_driver=False)
+            start_local_ray(ray)
         else:
             try:
                 ray.init(address=address, log_to_driver=False)
