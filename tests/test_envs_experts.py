@@ -77,3 +77,29 @@ def test_expert_action_scale_is_the_envs():
     from vt_robosuite.envs.controller import ACTION_STEP
 
     assert experts.ACTION_STEP == ACTION_STEP
+
+
+@pytest.mark.parametrize("task_id", vt_robosuite.TASK_IDS)
+def test_no_step_pays_more_than_success(task_id):
+    """Every reward short of success is <= 0 and success pays SUCCESS_BONUS and ends the episode: so no policy
+    earns more by staying close to success (e.g. hovering in the hole) than by reaching it."""
+    import numpy as np
+
+    from vt_robosuite.envs.base import SUCCESS_BONUS
+
+    env = vt_robosuite.make(task_id, occlusion="none")
+    try:
+        expert, rng = make_expert(env), np.random.default_rng(0)
+        for episode, policy in enumerate(("expert", "random")):
+            obs, _ = env.reset(seed=10_000 + episode)
+            expert.reset()
+            rewards, info, terminated, truncated = [], {}, False, False
+            while not (terminated or truncated):  # at most the 200-step time limit
+                action = expert.act(obs) if policy == "expert" else rng.uniform(-1, 1, env.action_space.shape)
+                obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+                rewards.append(reward)
+            assert max(rewards[:-1], default=0.0) <= 0.0, (policy, max(rewards[:-1]))
+            assert rewards[-1] == SUCCESS_BONUS if info["is_success"] else rewards[-1] <= 0.0
+            assert info["is_success"] == terminated and (policy == "random" or info["is_success"])
+    finally:
+        env.close()

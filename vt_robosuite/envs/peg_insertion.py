@@ -13,8 +13,9 @@ the 0.2 s control step reaches (see docs/envs.md); the target is clipped into th
 around the hole axis in x and y, and from the tip at the hole's bottom to 16 cm above its top in z (the original's
 25 x 20 x 20 cm). Values outside [-1, 1] are clipped.
 
-Reward: ``-10 * xy_error`` (m, peg tip to hole axis) every step, ``+ 10 * depth / SUCCESS_DEPTH`` while aligned
-(``xy_error < 1 cm``; depth = how far the peg tip is below the hole's top, >= 0), ``+25`` on success (terminates).
+Reward: ``-10 * (xy_error + height)`` every step (m; xy_error: peg tip to hole axis; height: how far the tip is
+above the success depth, >= 0), ``+25`` on success (terminates). No step pays more than 0, so succeeding is always
+worth more than hovering in the hole; the original's reward pays little per step for the same reason (docs/envs.md).
 
 info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m).
 """
@@ -35,7 +36,6 @@ HOLE_DEPTH = 0.04
 HOLE_WALLS = 12  # the round hole is a ring of this many boxes (a regular polygon with HOLE_RADIUS as inradius)
 WALL_THICKNESS = 0.04
 SUCCESS_DEPTH = 0.03
-ALIGNED_XY = 0.01
 START_HEIGHT = 0.0535  # peg tip above the hole's top at the start
 GRASP_HEIGHT = 0.035  # the grip point (end-effector site) is this far below the peg's top
 TIP_BELOW_EEF = 2 * PEG_HALF_LENGTH - GRASP_HEIGHT
@@ -129,14 +129,14 @@ class VTPegInsertion(VTManipulationEnv):
     def depth(self) -> float:
         return max(0.0, float(self.hole_top[2] - self.peg_tip()[2]))
 
+    def height_above_goal(self) -> float:
+        """How far the peg tip is above the success depth (0 at or below it, e.g. on the table beside the block)."""
+        return max(0.0, float(self.peg_tip()[2] - (self.hole_top[2] - SUCCESS_DEPTH)))
+
     def reward(self, action=None):
         if self._check_success():
             return SUCCESS_BONUS
-        xy = self.xy_error()
-        r = -10.0 * xy
-        if xy < ALIGNED_XY:
-            r += 10.0 * self.depth() / SUCCESS_DEPTH
-        return r
+        return -10.0 * (self.xy_error() + self.height_above_goal())
 
     def _check_success(self):
         return self.depth() >= SUCCESS_DEPTH and self.xy_error() < HOLE_RADIUS
