@@ -238,6 +238,19 @@ def test_compare_draws_the_grid_plot_and_table(tmp_path):
     assert time.monotonic() - started < 20
 
 
+def test_compare_reports_the_parameters_of_an_unfinished_run_from_its_checkpoint(short_run, tmp_path):
+    from vt_robosuite.app.compare import Cell, collect
+
+    cell = Cell("ToyReach-v0", "fusion", 0)
+    shutil.copytree(short_run, tmp_path / cell.name)
+    parameters = json.loads((tmp_path / cell.name / "summary.json").read_text())["parameters"]
+    (tmp_path / cell.name / "summary.json").unlink()  # stopped before its end: no summary yet
+    facts = collect(tmp_path, [cell])[cell]["facts"]
+    assert facts["finished"] is False and facts["parameters"] == parameters > 0
+    shutil.rmtree(tmp_path / cell.name / "checkpoints")
+    assert collect(tmp_path, [cell])[cell]["facts"]["parameters"] is None
+
+
 @pytest.mark.slow
 def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_training(tmp_path):
     results = tmp_path / "results"

@@ -213,11 +213,23 @@ def collect(out: Path, cells: list[Cell]) -> dict:
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
                  "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
                  "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
-                 "finished": bool(summary), "parameters": summary.get("parameters"),
+                 "finished": bool(summary),
+                 "parameters": summary.get("parameters") or _checkpoint_parameters(run_dir),
                  "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
                  "commit": summary.get("commit")}  # of the code that finished the run
         results[cell] = _result(rows, facts)
     return results
+
+
+def _checkpoint_parameters(run_dir: Path) -> int | None:
+    """The parameter count in the manifest of an unfinished run's latest checkpoint (None: none recorded there)."""
+    from vt_robosuite.app.checkpoint import CheckpointError, find_checkpoint, manifest_meta
+
+    try:
+        meta = manifest_meta(find_checkpoint(run_dir, quiet=True)) or {}
+    except CheckpointError:
+        return None
+    return meta.get("parameters")
 
 
 def _result(rows: list[dict], facts: dict) -> dict:

@@ -133,7 +133,8 @@ class Trainer:
         self._sync_wall_time()
         meta = {"reason": reason, "env_steps": self.counters.env_steps, "task": self.config.task,
                 "encoder": self.config.encoder, "seed": self.config.seed,
-                "pretrain_updates": self.counters.pretrain_updates}
+                "pretrain_updates": self.counters.pretrain_updates,
+                "parameters": report.count_parameters(self.slac)}  # what compare reports for an unfinished run
         try:
             path = ckpt.save_checkpoint(self.run_dir, name, self.slac, self.trainer_state(), self.replay.state_dict(),
                                         keep=self.schedule.keep_checkpoints, meta=meta)
