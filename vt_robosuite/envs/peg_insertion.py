@@ -15,7 +15,7 @@ around the hole axis in x and y, and from the tip at the hole's bottom to 16 cm 
 
 Reward: ``-10 * (xy_error + height)`` every step (m; xy_error: peg tip to hole axis; height: how far the tip is
 above the success depth, >= 0), ``+25`` on success (terminates). No step pays more than 0, so succeeding is always
-worth more than hovering in the hole; the original's reward pays little per step for the same reason (docs/envs.md).
+worth more than hovering in the hole (the original's pays at most about 0.14 per step beside its +25: docs/envs.md).
 
 info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m).
 """
