@@ -21,6 +21,7 @@ NONE = "none"
 EXPERT_PREFIX = "expert:"
 DATASET = "dataset"
 DEMO_SEED_OFFSET = 2_000_000  # demo episodes use seeds apart from training (seed) and evaluation (eval_seed)
+DEMO_REPLAY_SEED_OFFSET = 1  # the demo replay's sampler: a generator apart from the training replay's (seed)
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,44 @@ def fill_demo_replay(episodes: list[DemoEpisode], like, seed: int):
     for episode in episodes:
         episode.write_to(replay)
     return replay
+
+
+def restore_demo_replay(state: dict, like, seed: int):
+    """The demo replay that ``load_demos`` made for the run of ``seed``, from its state in a checkpoint
+    (``SequenceReplay.state_dict``)."""
+    replay = demo_replay(like, int(state["capacity"]), seed + DEMO_REPLAY_SEED_OFFSET)
+    replay.load_state_dict(state)
+    return replay
+
+
+@dataclass(frozen=True)
+class DemoSummary:
+    """What a run's demonstrations were: logged once at the start of the run."""
+
+    episodes: int
+    successes: int
+    steps: int
+    origin: str
+
+    def scalars(self) -> dict:
+        return {"episodes": self.episodes, "success_rate": self.successes / self.episodes, "steps": self.steps}
+
+    def __str__(self) -> str:
+        return (f"demonstrations: {self.episodes} {self.origin} ({self.steps} steps, success "
+                f"{self.successes}/{self.episodes})")
+
+
+def load_demos(source: DemoSource, task: str, noise: float, seed: int, camera_size: int, like):
+    """The demo replay of ``source`` (an expert's rollouts or a recorded dataset's episodes; not ``none``), shaped as
+    the training replay ``like``, and its DemoSummary."""
+    if source.kind == "expert":
+        episodes = collect_expert_demos(task, source.episodes, noise, seed, camera_size)
+        origin = f"expert episodes, action noise {noise}"
+    else:
+        episodes = load_dataset_demos(resolve_dataset(source.dataset))
+        origin = f"episodes of {source.dataset}"
+    summary = DemoSummary(len(episodes), sum(e.success for e in episodes), sum(len(e.steps) for e in episodes), origin)
+    return fill_demo_replay(episodes, like, seed=seed + DEMO_REPLAY_SEED_OFFSET), summary
 
 
 # --- recorded datasets (`vt-slac record`) ----------------------------------------------------------------------------

@@ -15,8 +15,7 @@ import numpy as np
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app import rollout
-from vt_robosuite.app.demos import (collect_expert_demos, demo_replay, fill_demo_replay, load_dataset_demos, parse_demos,
-                                    resolve_dataset)
+from vt_robosuite.app.demos import load_demos, parse_demos, restore_demo_replay
 from vt_robosuite.app import report
 from vt_robosuite.app.metrics import RunLogger
 from vt_robosuite.app.progress import Progress
@@ -124,8 +123,7 @@ class Trainer:
             raise ckpt.CheckpointError(f"{resume.path / ckpt.REPLAY} is missing: cannot resume without the replay")
         self.replay.load_state_dict(resume.replay_state)
         if state.get("demos") is not None:
-            self.demos = demo_replay(self.replay, int(state["demos"]["capacity"]), seed=self.config.seed + 1)
-            self.demos.load_state_dict(state["demos"])
+            self.demos = restore_demo_replay(state["demos"], like=self.replay, seed=self.config.seed)
 
     def save(self, reason: str) -> Path | None:
         name = ckpt.checkpoint_name(self.counters.env_steps,
@@ -221,23 +219,12 @@ class Trainer:
                     f"over {summary.episodes} episodes")
 
     def _collect_demos(self) -> None:
-        source, s = self.demo_source, self.schedule
-        if source.kind == "expert":
-            self._progress.phase("expert demos")
-            episodes = collect_expert_demos(self.config.task, source.episodes, s.demo_noise, self.config.seed,
-                                            s.camera_size)
-            origin = f"expert episodes, action noise {s.demo_noise}"
-        else:
-            self._progress.phase("reading demos")
-            episodes = load_dataset_demos(resolve_dataset(source.dataset))
-            origin = f"episodes of {source.dataset}"
-        self.demos = fill_demo_replay(episodes, like=self.replay, seed=self.config.seed + 1)
-        successes = sum(e.success for e in episodes)
-        steps = sum(len(e.steps) for e in episodes)
-        self.logger.scalars("demos", {"episodes": len(episodes), "success_rate": successes / len(episodes),
-                                      "steps": steps}, 0)
-        self._print(f"demonstrations: {len(episodes)} {origin} ({steps} steps, success {successes}/"
-                    f"{len(episodes)})")
+        s = self.schedule
+        self._progress.phase("expert demos" if self.demo_source.kind == "expert" else "reading demos")
+        self.demos, summary = load_demos(self.demo_source, self.config.task, s.demo_noise, self.config.seed,
+                                         s.camera_size, like=self.replay)
+        self.logger.scalars("demos", summary.scalars(), 0)
+        self._print(str(summary))
 
     def _start_episode(self):
         # The very first reset seeds the env; later ones continue its RNG (restored on resume).
