@@ -13,9 +13,11 @@ the 0.2 s control step reaches (see docs/envs.md); the target is clipped into th
 around the hole axis in x and y, and from the tip at the hole's bottom to 16 cm above its top in z (the original's
 25 x 20 x 20 cm). Values outside [-1, 1] are clipped.
 
-Reward: ``-10 * (xy_error + height)`` every step (m; xy_error: peg tip to hole axis; height: how far the tip is
-above the success depth, >= 0), ``+25`` on success (terminates). No step pays more than 0, so succeeding is always
-worth more than hovering in the hole (the original's pays at most about 0.14 per step beside its +25: docs/envs.md).
+Reward: ``-10 * (xy_error + height_error)`` every step (m; xy_error: peg tip to hole axis; height_error: with the
+tip over the hole, its height above the success depth, >= 0; elsewhere its distance from the hole's top, above or
+below, plus the 3 cm still to go, so the table beside the block is no shortcut), ``+25`` on success (terminates).
+No step pays more than 0, so succeeding is always worth more than hovering in the hole (the original's pays at
+most about 0.14 per step beside its +25: docs/envs.md).
 
 info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m).
 """
@@ -129,14 +131,21 @@ class VTPegInsertion(VTManipulationEnv):
     def depth(self) -> float:
         return max(0.0, float(self.hole_top[2] - self.peg_tip()[2]))
 
-    def height_above_goal(self) -> float:
-        """How far the peg tip is above the success depth (0 at or below it, e.g. on the table beside the block)."""
-        return max(0.0, float(self.peg_tip()[2] - (self.hole_top[2] - SUCCESS_DEPTH)))
+    def height_error(self) -> float:
+        """How far the peg tip is from where it should be in z. Over the hole: its height above the success depth (0
+        at or below it). Elsewhere: its distance from the hole's top, above or below, plus the success depth still
+        to go, so the tip is led along the hole's top to the axis and then down. (Counting the height above the
+        success depth everywhere paid a tip pressed onto the table beside the block as well as one 3 cm deep in the
+        hole, and SLAC learned just that: docs/training.md.)"""
+        tip_z, top_z = float(self.peg_tip()[2]), float(self.hole_top[2])
+        if self.xy_error() < HOLE_RADIUS:
+            return max(0.0, tip_z - (top_z - SUCCESS_DEPTH))
+        return abs(tip_z - top_z) + SUCCESS_DEPTH
 
     def reward(self, action=None):
         if self._check_success():
             return SUCCESS_BONUS
-        return -10.0 * (self.xy_error() + self.height_above_goal())
+        return -10.0 * (self.xy_error() + self.height_error())
 
     def _check_success(self):
         return self.depth() >= SUCCESS_DEPTH and self.xy_error() < HOLE_RADIUS
