@@ -8,8 +8,8 @@ task's info (e.g. PegInsertion's ``xy_error`` and ``depth``, DoorOpen's ``door_a
 often the actor succeeds; this says where it goes instead when it does not (a corner, a constant action, an
 oscillation).
 
-Last line: one JSON object, each episode's length, success, mean action and last step's info; also written to
-results/<name>.json (with the commit, machine and command).
+Last line: one JSON object, each episode's length, success, mean action, the hand's last offset from its
+start and the last step's info; also written to results/<name>.json (with the commit, machine and command).
 """
 
 from __future__ import annotations
@@ -61,7 +61,9 @@ def trace(run_dir: Path, episodes: int, every: int) -> list[dict]:
                     break
             summaries.append({"seed": eval_seed(config) + i, "steps": t + 1,
                               "success": bool(info.get("is_success", False)),
-                              "mean_action": [round(float(a), 2) for a in np.mean(actions, axis=0)], "last_info": _scalars(info)})
+                              "mean_action": [round(float(a), 2) for a in np.mean(actions, axis=0)],
+                              "hand_moved_cm": [round(float(d), 1) for d in (hand.eef_pos - start) * 100],
+                              "last_info": _scalars(info)})
     finally:
         env.close()
     return summaries

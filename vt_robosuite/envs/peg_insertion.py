@@ -19,7 +19,7 @@ below, plus the 3 cm still to go, so the table beside the block is no shortcut),
 No step pays more than 0, so succeeding is always worth more than hovering in the hole (the original's pays at
 most about 0.14 per step beside its +25: docs/envs.md).
 
-info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m).
+info: ``is_success``, ``contact``, ``xy_error`` (m), ``depth`` (m in the hole; 0 with the tip not over it).
 """
 
 from __future__ import annotations
@@ -129,6 +129,10 @@ class VTPegInsertion(VTManipulationEnv):
         return float(np.linalg.norm(self.peg_tip()[:2] - self.hole_top[:2]))
 
     def depth(self) -> float:
+        """How far the peg tip is inside the hole, below its top: 0 unless the tip is over the hole (on the table
+        beside the block the tip is 4 cm below the top, and in no hole)."""
+        if self.xy_error() >= HOLE_RADIUS:
+            return 0.0
         return max(0.0, float(self.hole_top[2] - self.peg_tip()[2]))
 
     def height_error(self) -> float:
