@@ -128,10 +128,14 @@ class VTPegInsertion(VTManipulationEnv):
     def xy_error(self) -> float:
         return float(np.linalg.norm(self.peg_tip()[:2] - self.hole_top[:2]))
 
+    def over_hole(self) -> bool:
+        """Whether the peg tip is within the hole's radius of its axis (at any height)."""
+        return self.xy_error() < HOLE_RADIUS
+
     def depth(self) -> float:
         """How far the peg tip is inside the hole, below its top: 0 unless the tip is over the hole (on the table
         beside the block the tip is 4 cm below the top, and in no hole)."""
-        if self.xy_error() >= HOLE_RADIUS:
+        if not self.over_hole():
             return 0.0
         return max(0.0, float(self.hole_top[2] - self.peg_tip()[2]))
 
@@ -142,7 +146,7 @@ class VTPegInsertion(VTManipulationEnv):
         success depth everywhere paid a tip pressed onto the table beside the block as well as one 3 cm deep in the
         hole, and SLAC learned just that: docs/training.md.)"""
         tip_z, top_z = float(self.peg_tip()[2]), float(self.hole_top[2])
-        if self.xy_error() < HOLE_RADIUS:
+        if self.over_hole():
             return max(0.0, tip_z - (top_z - SUCCESS_DEPTH))
         return abs(tip_z - top_z) + SUCCESS_DEPTH
 
@@ -152,7 +156,7 @@ class VTPegInsertion(VTManipulationEnv):
         return -10.0 * (self.xy_error() + self.height_error())
 
     def _check_success(self):
-        return self.depth() >= SUCCESS_DEPTH and self.xy_error() < HOLE_RADIUS
+        return self.depth() >= SUCCESS_DEPTH  # depth counts only over the hole
 
     def _task_info(self):
         return {"xy_error": self.xy_error(), "depth": self.depth()}
