@@ -367,9 +367,10 @@ def test_peg_starts_in_hand():
         e.close()
 
 
-def test_peg_lowered_onto_the_table_beside_the_block_earns_less_than_at_the_holes_top_height():
-    """Outside the hole the tip's target height is the hole's top: lowering it past the top onto the table costs,
-    so the table is no shortcut to the reward of depth (which only the hole gives)."""
+def test_peg_lowered_onto_the_table_beside_the_block_earns_less_than_at_the_start():
+    """Outside the hole the tip's target height is the hole's top: lowering it past the top onto the table costs
+    more than staying at the start height, so the table is no shortcut to the reward of depth (which only the hole
+    gives). SLAC found each weaker version of this: docs/training.md."""
     from vt_robosuite.envs.peg_insertion import HOLE_DEPTH, START_HEIGHT, SUCCESS_DEPTH
 
     e = vt_robosuite.make("PegInsertion-v0", occlusion="none")
@@ -384,7 +385,7 @@ def test_peg_lowered_onto_the_table_beside_the_block_earns_less_than_at_the_hole
             rewards.append(reward)
         assert info["xy_error"] > 0.08 and heights[-1] < -HOLE_DEPTH + 0.005  # on the table beside the block
         at_start = -10 * (info["xy_error"] + START_HEIGHT + SUCCESS_DEPTH)
-        assert rewards[-1] < at_start + 0.2  # 9.35 cm down from the start gains next to nothing...
+        assert rewards[-1] < at_start - 0.2  # 9.35 cm down from the start loses...
         assert rewards[-1] < max(rewards) - 0.3  # ...and less than the way down past the hole's top height
     finally:
         e.close()

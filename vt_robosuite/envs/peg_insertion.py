@@ -14,8 +14,9 @@ around the hole axis in x and y, and from the tip at the hole's bottom to 16 cm 
 25 x 20 x 20 cm). Values outside [-1, 1] are clipped.
 
 Reward: ``-10 * (xy_error + height_error)`` every step (m; xy_error: peg tip to hole axis; height_error: with the
-tip over the hole, its height above the success depth, >= 0; elsewhere its distance from the hole's top, above or
-below, plus the 3 cm still to go, so the table beside the block is no shortcut), ``+25`` on success (terminates).
+tip over the hole, its height above the success depth, >= 0; elsewhere its height above the hole's top or twice its
+depth below it, plus the 3 cm still to go, so the table beside the block is no shortcut), ``+25`` on success
+(terminates).
 No step pays more than 0, so succeeding is always worth more than hovering in the hole (the original's pays at
 most about 0.14 per step beside its +25: docs/envs.md).
 
@@ -43,6 +44,8 @@ GRASP_HEIGHT = 0.035  # the grip point (end-effector site) is this far below the
 TIP_BELOW_EEF = 2 * PEG_HALF_LENGTH - GRASP_HEIGHT
 WORKSPACE_HALF_XY = (0.125, 0.10)
 WORKSPACE_TIP_ABOVE_TOP = 0.16
+BELOW_TOP_WEIGHT = 2.0  # away from the hole, a cm below its top costs this many cm above it: the table (4 cm
+# below) then costs more than the start (5.35 cm above), so lowering the tip beside the block never pays
 
 
 class VTPegInsertion(VTManipulationEnv):
@@ -141,14 +144,16 @@ class VTPegInsertion(VTManipulationEnv):
 
     def height_error(self) -> float:
         """How far the peg tip is from where it should be in z. Over the hole: its height above the success depth (0
-        at or below it). Elsewhere: its distance from the hole's top, above or below, plus the success depth still
-        to go, so the tip is led along the hole's top to the axis and then down. (Counting the height above the
-        success depth everywhere paid a tip pressed onto the table beside the block as well as one 3 cm deep in the
-        hole, and SLAC learned just that: docs/training.md.)"""
+        at or below it). Elsewhere: its height above the hole's top, or ``BELOW_TOP_WEIGHT`` times its depth below
+        it, plus the success depth still to go, so the tip is led along the hole's top to the axis and then down.
+        SLAC found both earlier versions' table shortcut (docs/training.md): the height above the success depth
+        everywhere paid the table beside the block as well as the hole's bottom, and the distance from the top,
+        above or below alike, still paid the table (4 cm below the top) more than the start (5.35 cm above)."""
         tip_z, top_z = float(self.peg_tip()[2]), float(self.hole_top[2])
         if self.over_hole():
             return max(0.0, tip_z - (top_z - SUCCESS_DEPTH))
-        return abs(tip_z - top_z) + SUCCESS_DEPTH
+        below = max(0.0, top_z - tip_z)
+        return max(0.0, tip_z - top_z) + BELOW_TOP_WEIGHT * below + SUCCESS_DEPTH
 
     def reward(self, action=None):
         if self._check_success():
