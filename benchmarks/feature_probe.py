@@ -1,0 +1,106 @@
+"""How well a trained run's encoder features locate the hand: a linear probe, against an untrained encoder's.
+
+    uv run python benchmarks/feature_probe.py RUN_DIR [--episodes 40] [--steps 100] [--name feature_probe]
+
+SLAC's actor sees only the encoder's features of its last frames. Where a task needs the hand's x-y read from the
+image (PegInsertion starts anywhere over the workspace), an actor can only be as precise as those features are.
+This plays ``--episodes`` episodes of uniform random actions (seeds apart from training's and evaluation's),
+encodes each frame with the run's latest checkpoint and with a freshly initialised encoder of the same config, and
+fits a ridge regression (standardised features, lambda 1) from each to the hand's position, on the first 70 % of
+the episodes; the figures are the remaining episodes' R^2 and RMSE (cm) per axis, beside the position's spread.
+
+Last line: one JSON object; also written to results/<name>.json (with the commit, machine and command).
+"""
+
+from __future__ import annotations
+
+import vt_robosuite  # noqa: F401, I001 - first: sets MUJOCO_GL before MuJoCo loads
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from results_file import write_result
+from tqdm import tqdm
+
+from vt_slac import constants as C
+from vt_slac.algorithm import SLAC
+
+from vt_robosuite.app import checkpoint as ckpt
+from vt_robosuite.app.rollout import make_history
+from vt_robosuite.app.run_config import read_run_config
+from vt_robosuite.app.tasks import make_env
+
+PROBE_SEED = 900_000  # episodes of their own: training and evaluation seeds are far below
+TRAIN_FRACTION = 0.7
+RIDGE = 1.0
+
+
+def collect(run_dir: Path, episodes: int, steps: int) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """Per frame: each encoder's features of it, the hand's position (m) and the episode's index."""
+    config = read_run_config(run_dir)
+    trained = ckpt.load_checkpoint(run_dir, with_replay=False).slac.eval()
+    torch.manual_seed(0)
+    untrained = SLAC(trained.config, trained.action_dim, trained.wrench_history_len, trained.precision).eval()
+    encoders = {"trained": trained, "untrained": untrained}
+    env = make_env(config.task, camera_size=config.schedule.camera_size)
+    hand, rng = env.unwrapped.sim_env, np.random.default_rng(PROBE_SEED)
+    features, positions, episode_of = {k: [] for k in encoders}, [], []
+    try:
+        for i in tqdm(range(episodes), desc="probe episodes", unit="ep"):
+            obs, _ = env.reset(seed=PROBE_SEED + i)
+            history = make_history(trained)
+            history.reset(obs)
+            for _ in range(steps):
+                action = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+                obs, _, terminated, truncated, _ = env.step(action)
+                history.append(action, obs)
+                x = {k: torch.from_numpy(v[None]) for k, v in history.arrays().items()}
+                with torch.no_grad():
+                    for name, slac in encoders.items():
+                        f = slac.encode(x[C.IMAGES], x[C.WRENCH], x[C.WRENCH_HISTORY])
+                        features[name].append(f[0, -1].numpy())
+                positions.append(hand.eef_pos.copy())
+                episode_of.append(i)
+                if terminated or truncated:
+                    break
+    finally:
+        env.close()
+    return {k: np.array(v) for k, v in features.items()}, np.array(positions), np.array(episode_of)
+
+
+def probe(features: np.ndarray, positions: np.ndarray, train: np.ndarray) -> dict:
+    mean, std = features[train].mean(0), features[train].std(0) + 1e-6
+    x = np.c_[(features - mean) / std, np.ones(len(features))]
+    w = np.linalg.solve(x[train].T @ x[train] + RIDGE * np.eye(x.shape[1]), x[train].T @ positions[train])
+    error = x[~train] @ w - positions[~train]
+    spread = positions[~train] - positions[~train].mean(0)
+    r2 = 1.0 - (error ** 2).sum(0) / (spread ** 2).sum(0)
+    return {"r2_xyz": [round(float(v), 3) for v in r2],
+            "rmse_cm_xyz": [round(float(v), 2) for v in np.sqrt((error ** 2).mean(0)) * 100]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--steps", type=int, default=100, help="random steps per episode (fewer if it ends)")
+    parser.add_argument("--name", default="feature_probe", help="results/<name>.json")
+    args = parser.parse_args(argv)
+    if args.episodes < 4 or args.steps < 1:
+        parser.error("--episodes must be >= 4 (train and test episodes) and --steps >= 1")
+    features, positions, episode_of = collect(args.run_dir, args.episodes, args.steps)
+    train = episode_of < round(TRAIN_FRACTION * args.episodes)
+    test_std = positions[~train].std(0) * 100
+    figures = {"run": args.run_dir.name, "frames": len(positions), "test_frames": int((~train).sum()),
+               "position_std_cm_xyz": [round(float(v), 2) for v in test_std],
+               **{name: probe(f, positions, train) for name, f in features.items()}}
+    write_result(args.name, figures)
+    print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
