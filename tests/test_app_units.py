@@ -239,10 +239,17 @@ def test_cpu_learn_schedule_keeps_the_whole_run_and_updates_every_step():
     from vt_robosuite.app.schedule import make_schedule
 
     s = make_schedule("cpu-learn", "DoorOpen-v0")
-    assert s.replay_capacity >= s.total_env_steps  # nothing collected is evicted
+    assert s.replay_capacity >= s.total_env_steps  # at most the first random steps' frames are evicted, at the end
     assert s.update_every == 1 and s.model_updates_per_round == 1 and s.actor_critic_updates_per_round == 1
     assert s.initial_random_steps == 10_000 and s.pretrain_model_updates >= 1_000
     assert s.slac_overrides["model_batch_size"] >= 16
+
+
+@pytest.mark.parametrize("task, size, patch", [("DoorOpen-v0", 64, 16), ("PegInsertion-v0", 84, 14)])
+def test_cpu_learn_image_size_per_task_and_vtt_patches_that_tile_it(task, size, patch):
+    config = build_run_config(task, "vtt", 0, "cpu-learn", "cpu")  # SlacConfig validates that the patches tile
+    assert config.schedule.camera_size == config.slac["image_size"] == size
+    assert config.slac["vtt_patch_size"] == patch
 
 
 @pytest.mark.parametrize("spec, message", [

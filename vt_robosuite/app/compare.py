@@ -9,9 +9,10 @@ so the same command can be rerun after an interruption or with more --steps. The
 
 `--results DIR` keeps what the grid measured as small files to commit (checkpoints stay in --out): each cell's
 evaluations (``<cell>.csv``, its metrics.csv) and facts (``<cell>.json``: task, encoder, seed, preset, steps
-reached of how many, finished, parameters, hardware), the table, the figure, and ``manifest.json`` (commit,
-command, machine, torch). A cell finished there is not run again, so on a fresh clone the same command redraws the
-figure and table from the committed files, and runs only the cells still missing or unfinished.
+reached of how many, curriculum, demonstrations, image size, finished, parameters, hardware), the table, the
+figure, and ``manifest.json`` (commit, command, machine, torch). A cell finished there is not run again, so on a
+fresh clone the same command redraws the figure and table from the committed files, and runs only the cells still
+missing or unfinished.
 """
 
 from __future__ import annotations
@@ -213,7 +214,7 @@ def collect(out: Path, cells: list[Cell]) -> dict:
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
                  "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
                  "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
-                 "finished": bool(summary),
+                 "camera_size": schedule.get("camera_size"), "finished": bool(summary),
                  "parameters": summary.get("parameters") or _checkpoint_parameters(run_dir),
                  "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
                  "commit": summary.get("commit")}  # of the code that finished the run

@@ -89,8 +89,14 @@ def _cpu_quick(task: str) -> Schedule:
 def _cpu_learn(task: str) -> Schedule:
     # The schedule for learning curves on a CPU (hours, not the 15-minute main job): the original's 10k random
     # warm-up steps, a few thousand model pre-training updates, then one model and one actor-critic update per env
-    # step, up to 30k env steps. The replay holds the whole run (nothing is evicted); model batches of 16 distinct
-    # sequences (128 actor-critic windows cut from them) at 64 px keep an update affordable on CPU.
+    # step, up to 30k env steps. The replay holds 30k frames: every env step, but each episode also stores its reset
+    # frame and S - 1 padding frames, so over 150-200 episodes the last 1.2-1.6k steps evict as many of the first
+    # random ones. Model batches of 16 distinct sequences (128 actor-critic windows cut from them) at 64 px keep an
+    # update affordable on CPU.
+    # PegInsertion sees the paper's 84 px: the hole's 7.6 mm of clearance asks more of the image than the door, and
+    # at 64 px the cell stayed under 50 % to 30k env steps where at 84 px it passed it (docs/training.md); an
+    # update then costs about 1.3x. vtt's 14-px patches tile 84 px (6x6 = 36 image tokens), 16-px ones 64 px.
+    camera_size, vtt_patch_size = (84, 14) if task == "PegInsertion-v0" else (64, 16)
     return Schedule(
         total_env_steps=30_000,
         initial_random_steps=10_000,
@@ -101,8 +107,8 @@ def _cpu_learn(task: str) -> Schedule:
         baseline_episodes=10,
         checkpoint_every_steps=2_500,
         replay_capacity=30_000,
-        camera_size=64,
-        slac_overrides={"model_batch_size": 16, "ac_batch_size": 128, "vtt_patch_size": 16},
+        camera_size=camera_size,
+        slac_overrides={"model_batch_size": 16, "ac_batch_size": 128, "vtt_patch_size": vtt_patch_size},
     )
 
 

@@ -55,7 +55,7 @@ class VTPegInsertion(VTManipulationEnv):
     fixed_gripper = 1.0
     hole_xy = (-0.05, 0.0)
     # The task camera looks down at about 62 degrees from a metre away (fovy 30): the hand's x-y over the table must
-    # be legible in 64 px. From the earlier 34 degrees at 0.6 m, an offset along the line of sight barely moved the
+    # be legible in 64-84 px. From the earlier 34 degrees at 0.6 m, an offset along the line of sight barely moved the
     # peg in the image, and a linear probe of the trained encoder's features placed the hand with an RMSE of 5.0
     # and 4.0 cm in x and y (benchmarks/feature_probe.py, docs/training.md); the hole's clearance is 7.6 mm.
     camera_pos = (0.38, 0.16, 1.85)
