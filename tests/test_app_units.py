@@ -215,8 +215,12 @@ def test_comparison_table_on_synthetic_curves():
     (row,) = table_rows(results, ["T"], ["fusion"])
     assert row["final_score"] == pytest.approx(25 * (0.9 + 0.7 + 0.4) / 3)
     table = markdown_table([row])
-    assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | 0.67 ± 0.21 | "
-            f"[{low:.2f}, {high:.2f}] | 16.7 | 12.5 | 1.50 M |") in table
+    assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | - | 0.67 ± 0.21 | "
+            f"[{low:.2f}, {high:.2f}] | 16.7 | 12.5 | 1.50 M |") in table  # "-": the seed paper has no task T
+    door = {Cell("DoorOpen-v0", encoder, 0): results[Cell("T", "fusion", 0)] for encoder in ("fusion_seed", "concat")}
+    seed_model, concat = table_rows(door, ["DoorOpen-v0"], ["fusion_seed", "concat"])
+    assert (seed_model["seed_paper_steps_to_50pct"], seed_model["seed_paper_steps_to_80pct"]) == (24_500, 30_400)
+    assert "| ~34.2k / ~46.6k |" in markdown_table([concat])
 
 
 def test_video_draws_the_wrench_beside_the_image(tmp_path):

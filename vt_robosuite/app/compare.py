@@ -1,7 +1,7 @@
 """`vt-slac compare`: a task x encoder x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
 mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success (each seed's first evaluation at
-or above it: mean ± std over seeds, and how many seeds got there), final success with its 95% interval, the
-paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
+or above it: mean ± std over seeds, and how many seeds got there) beside the seed paper's, final success with its
+95% interval, the paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
 
 The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
 so the same command can be rerun after an interruption or with more --steps. The cells run in local processes
@@ -41,6 +41,20 @@ TABLE_MD = "comparison.md"
 TABLE_CSV = "comparison.csv"
 RESULTS_MANIFEST = "manifest.json"
 THRESHOLDS = (0.5, 0.8)
+# The seed paper's curves (its Figs. 4 and 5: seed 0, the original PyBullet benchmark): the env steps at which its
+# score first reaches 12.5 and 20 (50 % and 80 % success), read off the figures. Its "ours" is the model of its text
+# (our `fusion`) and of its published code (`fusion_seed`) alike; the input ablations have no row there.
+SEED_PAPER_STEPS = {
+    ("DoorOpen-v0", "fusion"): (24_500, 30_400), ("DoorOpen-v0", "poe"): (32_400, 35_000),
+    ("DoorOpen-v0", "vtt"): (35_000, 40_400), ("DoorOpen-v0", "concat"): (34_200, 46_600),
+    ("PegInsertion-v0", "fusion"): (26_200, 30_800), ("PegInsertion-v0", "poe"): (31_400, 32_700),
+    ("PegInsertion-v0", "vtt"): (34_800, 40_600), ("PegInsertion-v0", "concat"): (34_200, 46_800),
+}
+
+
+def seed_paper_steps(task: str, encoder: str) -> tuple[int, int] | None:
+    """The seed paper's env steps to 50 % and 80 % for this task and encoder (None where it has no curve)."""
+    return SEED_PAPER_STEPS.get((task, "fusion" if encoder == "fusion_seed" else encoder))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -327,10 +341,12 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dic
                                                       for c in cells])
             row = {"task": task, "encoder": encoder, "seeds": len(cells),
                    "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
-            for threshold in THRESHOLDS:
+            paper = seed_paper_steps(task, encoder) or (None,) * len(THRESHOLDS)
+            for threshold, paper_steps in zip(THRESHOLDS, paper):
                 hit = steps_to_over_seeds(threshold, curves)
                 key = f"steps_to_{int(threshold * 100)}pct"
-                row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"]})
+                row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
+                            f"seed_paper_{key}": paper_steps})
             row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                        final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
                        final_score=SCORE_PER_SUCCESS * float(finals.mean()),
@@ -364,20 +380,27 @@ def markdown_table(rows: list[dict]) -> str:
             return "not reached"
         return f"{row[f'{key}_mean']:,.0f} ± {row[f'{key}_std']:,.0f} ({row[f'{key}_reached']}/{row['seeds']})"
 
+    def seed_paper(row):
+        paper = [row[f"seed_paper_steps_to_{int(t * 100)}pct"] for t in THRESHOLDS]
+        return "-" if None in paper else " / ".join(f"~{steps / 1000:.1f}k" for steps in paper)
+
     def interval(row):
         low, high = row["final_success_ci_low"], row["final_success_ci_high"]
         return "?" if np.isnan(low) else f"[{low:.2f}, {high:.2f}]"
 
-    lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | final success "
-             "(mean ± std) | 95% interval | score (25 x success) | wall-clock s / 1k env steps | parameters |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | seed paper: 50% / 80% | "
+             "final success (mean ± std) | 95% interval | score (25 x success) | wall-clock s / 1k env steps | "
+             "parameters |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
         lines.append(f"| {r['task']} | {r['encoder']} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
-                     f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | "
+                     f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
                      f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
                      f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
     return "\n".join(lines) + (
         "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
         "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
-        "evaluation episodes. Score: the seed paper's metric, 25 x the mean final success rate.\n")
+        "evaluation episodes. Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env "
+        "steps at which its curve (Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and "
+        "80%, read off the figures; its model is our fusion (its text) and fusion_seed (its published code).\n")
