@@ -94,8 +94,8 @@ def _cpu_learn(task: str) -> Schedule:
     # random ones. Model batches of 16 distinct sequences (128 actor-critic windows cut from them) at 64 px keep an
     # update affordable on CPU.
     # PegInsertion sees the paper's 84 px: the hole's 7.6 mm of clearance asks more of the image than the door, and
-    # at 64 px the cell stayed under 50 % to 30k env steps where at 84 px it passed it (docs/training.md); an
-    # update then costs about 1.3x. vtt's 14-px patches tile 84 px (6x6 = 36 image tokens), 16-px ones 64 px.
+    # at 64 px the cell stayed under 50 % to 30k env steps where at 84 px it passed it, in 1.3x the wall clock
+    # (docs/training.md). vtt's 14-px patches tile 84 px (6x6 = 36 image tokens), 16-px ones 64 px.
     camera_size, vtt_patch_size = (84, 14) if task == "PegInsertion-v0" else (64, 16)
     return Schedule(
         total_env_steps=30_000,
