@@ -181,7 +181,7 @@ def test_disk_full_while_saving_keeps_the_previous_checkpoint(tmp_path, fake_pol
 
 
 def test_run_curve_and_comparison_figures(tmp_path):
-    from vt_robosuite.app.compare import steps_to
+    from vt_robosuite.app.comparison_table import steps_to
     from vt_robosuite.app.plots import align_seeds, plot_comparison, plot_run_curve
 
     rows = [{"env_steps": s, "eval_success_rate": v, "eval_return_mean": 10 * v, "eval_return_std": 1.0}
@@ -198,7 +198,8 @@ def test_run_curve_and_comparison_figures(tmp_path):
 
 def test_comparison_table_on_synthetic_curves():
     """Steps to 50% / 80% per seed (mean ± std, how many reached), the pooled 95% interval and the paper's score."""
-    from vt_robosuite.app.compare import Cell, markdown_table, pooled_final_success, steps_to_over_seeds, table_rows
+    from vt_robosuite.app.compare import Cell
+    from vt_robosuite.app.comparison_table import markdown_table, pooled_final_success, steps_to_over_seeds, table_rows
     from vt_robosuite.app.stats import wilson_interval
 
     steps = np.array([1000, 2000, 3000, 4000])

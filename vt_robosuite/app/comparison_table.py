@@ -1,0 +1,114 @@
+"""The comparison's table: per task and encoder, env steps to 50% / 80% success (each seed's first evaluation at or
+above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled over seeds with its
+95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows (comparison.csv) and markdown
+(comparison.md). `compare.py` runs the grid and collects each cell's results for it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+THRESHOLDS = (0.5, 0.8)
+# The seed paper's curves (its Figs. 4 and 5: seed 0, the original PyBullet benchmark): the env steps at which its
+# score first reaches 12.5 and 20 (50 % and 80 % success), read off the figures. Its "ours" is the model of its text
+# (our `fusion`) and of its published code (`fusion_seed`) alike; the input ablations have no row there.
+SEED_PAPER_STEPS = {
+    ("DoorOpen-v0", "fusion"): (24_500, 30_400), ("DoorOpen-v0", "poe"): (32_400, 35_000),
+    ("DoorOpen-v0", "vtt"): (35_000, 40_400), ("DoorOpen-v0", "concat"): (34_200, 46_600),
+    ("PegInsertion-v0", "fusion"): (26_200, 30_800), ("PegInsertion-v0", "poe"): (31_400, 32_700),
+    ("PegInsertion-v0", "vtt"): (34_800, 40_600), ("PegInsertion-v0", "concat"): (34_200, 46_800),
+}
+
+
+def seed_paper_steps(task: str, encoder: str) -> tuple[int, int] | None:
+    """The seed paper's env steps to 50 % and 80 % for this task and encoder (None where it has no curve)."""
+    return SEED_PAPER_STEPS.get((task, "fusion" if encoder == "fusion_seed" else encoder))
+
+
+def steps_to(threshold: float, grid: np.ndarray, mean: np.ndarray) -> float | None:
+    """The first evaluation step at which ``mean`` (one seed's curve, or the seed mean) reaches ``threshold``."""
+    hit = np.nonzero(mean >= threshold)[0]
+    return float(grid[hit[0]]) if hit.size else None
+
+
+def steps_to_over_seeds(threshold: float, curves: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """Each seed's steps to ``threshold``: mean and std over the seeds that reached it, and how many did."""
+    hits = [h for h in (steps_to(threshold, steps, success) for steps, success in curves) if h is not None]
+    return {"mean": float(np.mean(hits)) if hits else None, "std": float(np.std(hits)) if hits else None,
+            "reached": len(hits), "seeds": len(curves)}
+
+
+def pooled_final_success(finals: list[tuple[float, int]]) -> tuple[float, float, float]:
+    """Final success over all seeds' last evaluations pooled as one binomial sample: rate and 95% Wilson interval.
+    ``finals``: (success rate, episodes) per seed."""
+    from vt_robosuite.app.stats import wilson_interval
+
+    successes = sum(round(rate * episodes) for rate, episodes in finals)
+    trials = sum(episodes for _, episodes in finals)
+    if trials == 0:
+        return float("nan"), float("nan"), float("nan")
+    low, high = wilson_interval(successes, trials)
+    return successes / trials, low, high
+
+
+def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dict]:
+    from vt_robosuite.app.plots import align_seeds
+    from vt_robosuite.app.rollout import SCORE_PER_SUCCESS
+
+    rows = []
+    for task in tasks:
+        for encoder in encoders:
+            cells = [c for c in results if c.task == task and c.encoder == encoder]
+            if not cells:
+                continue
+            curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
+            grid, _ = align_seeds(curves)
+            finals = np.array([results[c]["success"][-1] for c in cells])
+            pooled, low, high = pooled_final_success([(results[c]["success"][-1], results[c]["final_episodes"])
+                                                      for c in cells])
+            row = {"task": task, "encoder": encoder, "seeds": len(cells),
+                   "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
+            paper = seed_paper_steps(task, encoder) or (None,) * len(THRESHOLDS)
+            for threshold, paper_steps in zip(THRESHOLDS, paper):
+                hit = steps_to_over_seeds(threshold, curves)
+                key = f"steps_to_{int(threshold * 100)}pct"
+                row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
+                            f"seed_paper_{key}": paper_steps})
+            row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
+                       final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
+                       final_score=SCORE_PER_SUCCESS * float(finals.mean()),
+                       wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
+                       parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
+            rows.append(row)
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    def steps(row, key):
+        if not row[f"{key}_reached"]:
+            return "not reached"
+        return f"{row[f'{key}_mean']:,.0f} ± {row[f'{key}_std']:,.0f} ({row[f'{key}_reached']}/{row['seeds']})"
+
+    def seed_paper(row):
+        paper = [row[f"seed_paper_steps_to_{int(t * 100)}pct"] for t in THRESHOLDS]
+        return "-" if None in paper else " / ".join(f"~{steps / 1000:.1f}k" for steps in paper)
+
+    def interval(row):
+        low, high = row["final_success_ci_low"], row["final_success_ci_high"]
+        return "?" if np.isnan(low) else f"[{low:.2f}, {high:.2f}]"
+
+    lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | seed paper: 50% / 80% | "
+             "final success (mean ± std) | 95% interval | score (25 x success) | wall-clock s / 1k env steps | "
+             "parameters |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
+        lines.append(f"| {r['task']} | {r['encoder']} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
+                     f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
+                     f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
+                     f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
+    return "\n".join(lines) + (
+        "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
+        "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
+        "evaluation episodes. Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env "
+        "steps at which its curve (Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and "
+        "80%, read off the figures; its model is our fusion (its text) and fusion_seed (its published code).\n")
