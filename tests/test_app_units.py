@@ -275,3 +275,54 @@ def test_demos_default_to_the_preset_and_a_resume_keeps_them(tmp_path):
     assert config.schedule.demos == "none"
     with pytest.raises(UsageError, match="changes the stored config"):
         check_resume_flags(config, overrides=["schedule.demos=expert:3"])
+
+
+def test_occlusion_is_a_training_condition_checked_before_any_run_folder(tmp_path, capsys):
+    from vt_robosuite.app.run_config import write_run_config
+    from vt_robosuite.app.trainer import Trainer
+
+    config = build_run_config("DoorOpen-v0", "concat", 0, "cpu-quick", "cpu",
+                              overrides=["occlusion=high", "camera_size=32"])
+    assert config.schedule.occlusion == "high"
+    assert build_run_config("DoorOpen-v0", "concat", 0, "cpu-learn", "cpu").schedule.occlusion == "none"
+    write_run_config(config, tmp_path / "run")
+    trainer = Trainer(config, tmp_path / "run", progress=False)
+    try:  # training and evaluation episodes both see the occluders
+        assert trainer.env.unwrapped.sim_env.occlusion == trainer.eval_env.unwrapped.sim_env.occlusion == "high"
+    finally:
+        trainer.env.close()
+        trainer.eval_env.close()
+    for task, level, message in [("DoorOpen-v0", "foggy", "occlusion must be one of none, low, high"),
+                                 ("ToyReach-v0", "low", "ToyReach-v0 has no occlusion setting")]:
+        assert main(["train", "--task", task, "--set", f"occlusion={level}", "--out", str(tmp_path / task)]) == 2
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / task).exists()
+    build_run_config("ToyReach-v0", "concat", 0, "cpu-quick", "cpu", overrides=["occlusion=none"])  # the default
+
+
+def test_compare_occlusion_levels_are_cells_of_their_own(tmp_path, capsys):
+    import argparse
+
+    from vt_robosuite.app.compare import Cell, train_command
+    from vt_robosuite.app.comparison_table import markdown_table, table_rows
+
+    args = argparse.Namespace(device="cpu", steps=None, overrides=["video=false"], preset="cpu-learn", demos="none")
+    plain, occluded = Cell("DoorOpen-v0", "fusion", 0), Cell("DoorOpen-v0", "fusion", 0, "high")
+    assert (plain.name, occluded.name) == ("DoorOpen-v0-fusion-s0", "DoorOpen-v0-fusion-occlusion_high-s0")
+    command = train_command(occluded, tmp_path, args, threads=1)
+    assert command[command.index("--out") + 1] == str(tmp_path / occluded.name)
+    assert "occlusion=high" in command and "occlusion=none" not in train_command(plain, tmp_path, args, 1)
+    steps = np.array([1000, 2000])
+    results = {cell: {"steps": steps, "success": np.array([0.2, success]), "final_episodes": 10, "wall_per_1k": 9.0,
+                      "params": 1_000_000, "finished": True} for cell, success in ((plain, 0.6), (occluded, 0.3))}
+    rows = table_rows(results, ["DoorOpen-v0"], ["fusion"], ["none", "high"])
+    assert [(r["occlusion"], r["final_success_mean"]) for r in rows] == [("none", 0.6), ("high", 0.3)]
+    table = markdown_table(rows)
+    assert "| DoorOpen-v0 | fusion | 1 (1) | 2,000 | 2,000 ± 0 (1/1) | not reached | ~24.5k / ~30.4k |" in table
+    # the seed paper has no occluders: no value of its beside an occluded row
+    assert "| DoorOpen-v0 | fusion, occlusion high | 1 (1) | 2,000 | not reached | not reached | - |" in table
+    for flags, message in [(["--occlusions", "foggy"], "unknown --occlusions foggy"),
+                           (["--set", "occlusion=high"], "--occlusions, not --set"),
+                           (["--tasks", "ToyReach-v0", "--occlusions", "none", "low"], "no occlusion setting")]:
+        assert main(["compare", "--out", str(tmp_path / "grid"), *flags]) == 2
+        assert message in capsys.readouterr().err

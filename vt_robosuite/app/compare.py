@@ -1,4 +1,4 @@
-"""`vt-slac compare`: a task x encoder x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
+"""`vt-slac compare`: a task x encoder x occlusion x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
 mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success (each seed's first evaluation at
 or above it: mean ± std over seeds, and how many seeds got there) beside the seed paper's, final success with its
 95% interval, the paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
@@ -30,12 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app.comparison_table import markdown_table, table_rows
+from vt_robosuite.app.comparison_table import condition_label, markdown_table, table_rows
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
 from vt_robosuite.app.run_config import RUN_FILE
 from vt_robosuite.app.schedule import PRESETS
-from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
+from vt_robosuite.app.tasks import UsageError, check_occlusion_setting, resolve_encoder, resolve_task
+from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, OCCLUSION_LEVELS
 
 FIGURE = "comparison.png"
 TABLE_MD = "comparison.md"
@@ -45,6 +46,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0"])
     parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--occlusions", nargs="+", default=[DEFAULT_OCCLUSION], metavar="LEVEL",
+                        help=f"camera occlusion levels to train and evaluate each cell under ({', '.join(OCCLUSION_LEVELS)}; "
+                             f"default {DEFAULT_OCCLUSION}); a level other than {DEFAULT_OCCLUSION} names its cells "
+                             "<task>-<encoder>-occlusion_<level>-s<seed>")
     parser.add_argument("--steps", type=int, help="env steps per run (default: the preset's)")
     parser.add_argument("--preset", default="cpu-quick", help=f"one of {', '.join(PRESETS)}")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -78,10 +83,17 @@ class Cell:
     task: str
     encoder: str
     seed: int
+    occlusion: str = DEFAULT_OCCLUSION
+
+    @property
+    def condition(self) -> str:
+        """A curve of the figure and a row of the table per condition: the encoder and the occlusion level."""
+        return condition_label(self.encoder, self.occlusion)
 
     @property
     def name(self) -> str:
-        return f"{self.task}-{self.encoder}-s{self.seed}"
+        occlusion = "" if self.occlusion == DEFAULT_OCCLUSION else f"-occlusion_{self.occlusion}"
+        return f"{self.task}-{self.encoder}{occlusion}-s{self.seed}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -97,10 +109,18 @@ def _run(args: argparse.Namespace) -> int:
     encoders = [resolve_encoder(e) for e in args.encoders]
     if len(set(args.seeds)) != len(args.seeds):
         raise UsageError(f"--seeds has duplicates: {args.seeds}")
+    if bad := [o for o in args.occlusions if o not in OCCLUSION_LEVELS]:
+        raise UsageError(f"unknown --occlusions {' '.join(bad)}; valid levels: {', '.join(OCCLUSION_LEVELS)}")
+    if len(set(args.occlusions)) != len(args.occlusions):
+        raise UsageError(f"--occlusions has duplicates: {args.occlusions}")
+    if any(o.partition("=")[0].strip().rpartition(".")[2] == "occlusion" for o in args.overrides):
+        raise UsageError("choose the occlusion with --occlusions, not --set (it names the cells)")
     out = args.out or Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     out = out.resolve()  # the cells' commands name their run folders wherever they run (a Ray node)
-    cells = [Cell(t, e, s) for t in tasks for e in encoders for s in args.seeds]
+    for task in tasks if set(args.occlusions) - {DEFAULT_OCCLUSION} else ():
+        check_occlusion_setting(task)
+    cells = [Cell(t, e, s, o) for t in tasks for e in encoders for o in args.occlusions for s in args.seeds]
     from vt_robosuite.app.train import auto_threads
 
     threads = args.threads or (1 if args.ray else max(1, auto_threads() // args.jobs))
@@ -125,7 +145,7 @@ def _run(args: argparse.Namespace) -> int:
                 results[cell] = result
         if not results:
             return False
-        write_outputs(results, out, tasks, encoders)
+        write_outputs(results, out, tasks, encoders, args.occlusions)
         if args.results:
             publish_results(results, out, args.results, args.preset)
         for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
@@ -170,6 +190,8 @@ def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None
 
         shutil.rmtree(run_dir)
     overrides = [item for o in args.overrides for item in ("--set", o)]
+    if cell.occlusion != DEFAULT_OCCLUSION:
+        overrides += ["--set", f"occlusion={cell.occlusion}"]
     return base + ["--task", cell.task, "--encoder", cell.encoder, "--seed", str(cell.seed), "--preset",
                    args.preset, "--demos", args.demos, "--out", str(run_dir)] + steps + overrides
 
@@ -212,7 +234,7 @@ def collect(out: Path, cells: list[Cell]) -> dict:
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
                  "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
                  "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
-                 "camera_size": schedule.get("camera_size"), "finished": bool(summary),
+                 "camera_size": schedule.get("camera_size"), "occlusion": cell.occlusion, "finished": bool(summary),
                  "parameters": summary.get("parameters") or _checkpoint_parameters(run_dir),
                  "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
                  "commit": summary.get("commit")}  # of the code that finished the run
@@ -270,7 +292,7 @@ def read_committed(results_dir: Path, cells: list[Cell]) -> dict:
     for cell in cells:
         table, facts = results_dir / f"{cell.name}.csv", results_dir / f"{cell.name}.json"
         if table.is_file() and facts.is_file() and (rows := read_csv(table)):
-            results[cell] = _result(rows, json.loads(facts.read_text()))
+            results[cell] = _result(rows, {"occlusion": cell.occlusion, **json.loads(facts.read_text())})
     return results
 
 
@@ -282,17 +304,19 @@ def _finished_in(result: dict | None, args) -> bool:
     return facts.get("preset") == args.preset and facts["env_steps"] >= (args.steps or facts["target_env_steps"])
 
 
-def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str]) -> None:
+def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str],
+                  occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> None:
     from vt_robosuite.app.plots import plot_comparison
 
-    curves = {t: {e: [(results[c]["steps"], results[c]["success"]) for c in results
-                      if c.task == t and c.encoder == e] for e in encoders} for t in tasks}
-    curves = {t: {e: runs for e, runs in per.items() if runs} for t, per in curves.items()}
+    conditions = [condition_label(e, o) for e in encoders for o in occlusions]
+    curves = {t: {k: [(results[c]["steps"], results[c]["success"]) for c in results
+                      if c.task == t and c.condition == k] for k in conditions} for t in tasks}
+    curves = {t: {k: runs for k, runs in per.items() if runs} for t, per in curves.items()}
     curves = {t: per for t, per in curves.items() if per}
     if not curves:
         raise UsageError(f"no run in {out} has evaluation results yet")
     plot_comparison(curves, out / FIGURE)
-    rows = table_rows(results, tasks, encoders)
+    rows = table_rows(results, tasks, encoders, occlusions)
     with open(out / TABLE_CSV, "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]))
         writer.writeheader()

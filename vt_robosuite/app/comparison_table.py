@@ -1,4 +1,4 @@
-"""The comparison's table: per task and encoder, env steps to 50% / 80% success (each seed's first evaluation at or
+"""The comparison's table: per task, encoder and occlusion level, env steps to 50% / 80% success (each seed's first evaluation at or
 above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled over seeds with its
 95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows (comparison.csv) and markdown
 (comparison.md). `compare.py` runs the grid and collects each cell's results for it."""
@@ -6,6 +6,8 @@ above it: mean ± std over the seeds that got there) beside the seed paper's, fi
 from __future__ import annotations
 
 import numpy as np
+
+from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION
 
 THRESHOLDS = (0.5, 0.8)
 # The seed paper's curves (its Figs. 4 and 5: seed 0, the original PyBullet benchmark): the env steps at which its
@@ -19,9 +21,17 @@ SEED_PAPER_STEPS = {
 }
 
 
-def seed_paper_steps(task: str, encoder: str) -> tuple[int, int] | None:
-    """The seed paper's env steps to 50 % and 80 % for this task and encoder (None where it has no curve)."""
+def seed_paper_steps(task: str, encoder: str, occlusion: str = DEFAULT_OCCLUSION) -> tuple[int, int] | None:
+    """The seed paper's env steps to 50 % and 80 % for this task and encoder (None where it has no curve: it has
+    no occluders)."""
+    if occlusion != DEFAULT_OCCLUSION:
+        return None
     return SEED_PAPER_STEPS.get((task, "fusion" if encoder == "fusion_seed" else encoder))
+
+
+def condition_label(encoder: str, occlusion: str) -> str:
+    """A curve's and a row's name: the encoder, and the occlusion level where there is one."""
+    return encoder if occlusion == DEFAULT_OCCLUSION else f"{encoder}, occlusion {occlusion}"
 
 
 def steps_to(threshold: float, grid: np.ndarray, mean: np.ndarray) -> float | None:
@@ -50,35 +60,37 @@ def pooled_final_success(finals: list[tuple[float, int]]) -> tuple[float, float,
     return successes / trials, low, high
 
 
-def table_rows(results: dict, tasks: list[str], encoders: list[str]) -> list[dict]:
+def table_rows(results: dict, tasks: list[str], encoders: list[str],
+               occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> list[dict]:
+    """A row per task, encoder and occlusion level with results (``results``: cell -> compare's result; a cell has
+    task, encoder, seed and occlusion)."""
     from vt_robosuite.app.plots import align_seeds
     from vt_robosuite.app.rollout import SCORE_PER_SUCCESS
 
     rows = []
-    for task in tasks:
-        for encoder in encoders:
-            cells = [c for c in results if c.task == task and c.encoder == encoder]
-            if not cells:
-                continue
-            curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
-            grid, _ = align_seeds(curves)
-            finals = np.array([results[c]["success"][-1] for c in cells])
-            pooled, low, high = pooled_final_success([(results[c]["success"][-1], results[c]["final_episodes"])
-                                                      for c in cells])
-            row = {"task": task, "encoder": encoder, "seeds": len(cells),
-                   "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
-            paper = seed_paper_steps(task, encoder) or (None,) * len(THRESHOLDS)
-            for threshold, paper_steps in zip(THRESHOLDS, paper):
-                hit = steps_to_over_seeds(threshold, curves)
-                key = f"steps_to_{int(threshold * 100)}pct"
-                row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
-                            f"seed_paper_{key}": paper_steps})
-            row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
-                       final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
-                       final_score=SCORE_PER_SUCCESS * float(finals.mean()),
-                       wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
-                       parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
-            rows.append(row)
+    for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
+        cells = [c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)]
+        if not cells:
+            continue
+        curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
+        grid, _ = align_seeds(curves)
+        finals = np.array([results[c]["success"][-1] for c in cells])
+        pooled, low, high = pooled_final_success([(results[c]["success"][-1], results[c]["final_episodes"])
+                                                  for c in cells])
+        row = {"task": task, "encoder": encoder, "occlusion": occlusion, "seeds": len(cells),
+               "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
+        paper = seed_paper_steps(task, encoder, occlusion) or (None,) * len(THRESHOLDS)
+        for threshold, paper_steps in zip(THRESHOLDS, paper):
+            hit = steps_to_over_seeds(threshold, curves)
+            key = f"steps_to_{int(threshold * 100)}pct"
+            row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
+                        f"seed_paper_{key}": paper_steps})
+        row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
+                   final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
+                   final_score=SCORE_PER_SUCCESS * float(finals.mean()),
+                   wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
+                   parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
+        rows.append(row)
     return rows
 
 
@@ -102,7 +114,7 @@ def markdown_table(rows: list[dict]) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
-        lines.append(f"| {r['task']} | {r['encoder']} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
+        lines.append(f"| {r['task']} | {condition_label(r['encoder'], r['occlusion'])} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
                      f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
                      f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
                      f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")

@@ -63,11 +63,13 @@ class DemoEpisode:
             replay.add(*step)
 
 
-def collect_expert_demos(task: str, episodes: int, noise: float, seed: int, camera_size: int) -> list[DemoEpisode]:
-    """``episodes`` episodes of the task's scripted expert, in the evaluation condition, on seeds of their own."""
+def collect_expert_demos(task: str, episodes: int, noise: float, seed: int, camera_size: int,
+                         occlusion: str | None = None) -> list[DemoEpisode]:
+    """``episodes`` episodes of the task's scripted expert, in the evaluation condition (the run's occlusion
+    included), on seeds of their own."""
     from vt_robosuite.envs.experts import make_expert
 
-    env = make_env(task, camera_size=camera_size)
+    env = make_env(task, camera_size=camera_size, occlusion=occlusion)
     recorded = []
     try:
         expert = make_expert(env, noise=noise, seed=seed + DEMO_SEED_OFFSET)
@@ -130,11 +132,12 @@ class DemoSummary:
                 f"{self.successes}/{self.episodes})")
 
 
-def load_demos(source: DemoSource, task: str, noise: float, seed: int, camera_size: int, like):
-    """The demo replay of ``source`` (an expert's rollouts or a recorded dataset's episodes; not ``none``), shaped as
-    the training replay ``like``, and its DemoSummary."""
+def load_demos(source: DemoSource, task: str, noise: float, seed: int, camera_size: int, like,
+               occlusion: str | None = None):
+    """The demo replay of ``source`` (an expert's rollouts under ``occlusion``, or a recorded dataset's episodes as
+    recorded; not ``none``), shaped as the training replay ``like``, and its DemoSummary."""
     if source.kind == "expert":
-        episodes = collect_expert_demos(task, source.episodes, noise, seed, camera_size)
+        episodes = collect_expert_demos(task, source.episodes, noise, seed, camera_size, occlusion)
         origin = f"expert episodes, action noise {noise}"
     else:
         episodes = load_dataset_demos(resolve_dataset(source.dataset))

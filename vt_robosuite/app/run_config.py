@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from vt_robosuite.app.schedule import Schedule, make_schedule
-from vt_robosuite.app.tasks import UsageError, resolve_encoder, resolve_task
+from vt_robosuite.app.tasks import UsageError, check_occlusion_setting, resolve_encoder, resolve_task
 
 RUN_FILE = "run.json"
 FORMAT_VERSION = 1
@@ -130,6 +130,12 @@ def validate(config: RunConfig) -> None:
             raise UsageError(f"{name} must be >= 0, got {getattr(s, name)}")
     if not s.demo_noise >= 0:
         raise UsageError(f"demo_noise must be >= 0, got {s.demo_noise}")
+    from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, OCCLUSION_LEVELS
+
+    if s.occlusion not in OCCLUSION_LEVELS:
+        raise UsageError(f"occlusion must be one of {', '.join(OCCLUSION_LEVELS)}, got {s.occlusion!r}")
+    if s.occlusion != DEFAULT_OCCLUSION:
+        check_occlusion_setting(config.task)
     from vt_robosuite.app.demos import parse_demos
 
     parse_demos(s.demos, config.task)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION
 from vt_robosuite.envs.registration import task_spec
 
 
@@ -41,6 +42,9 @@ class Schedule:
     # enough on their own, but push a partly open one shut, so backing away from the door earns more than
     # exploring (benchmarks/door_curriculum.py, docs/training.md) and never opens a closed door.
     curriculum: bool = False
+    # Boxes between the camera and the workspace in training and evaluation episodes alike (envs/occluders.py:
+    # none, low, high); the original benchmark has none
+    occlusion: str = DEFAULT_OCCLUSION
     slac_overrides: dict = field(default_factory=dict)
 
 

@@ -45,8 +45,9 @@ class Trainer:
         self.last_eval: dict | None = None
         self.action_rng = np.random.default_rng(config.seed)
         self._seed_everything(config.seed)
-        self.env = make_env(config.task, camera_size=self.schedule.camera_size, curriculum=self.schedule.curriculum)
-        self.eval_env = make_env(config.task, camera_size=self.schedule.camera_size)
+        s = self.schedule
+        self.env = make_env(config.task, camera_size=s.camera_size, curriculum=s.curriculum, occlusion=s.occlusion)
+        self.eval_env = make_env(config.task, camera_size=s.camera_size, occlusion=s.occlusion)
         obs_space = self.env.observation_space
         action_dim = int(np.prod(self.env.action_space.shape))
         history_len = int(obs_space["wrench_history"].shape[0])
@@ -222,7 +223,7 @@ class Trainer:
         s = self.schedule
         self._progress.phase("expert demos" if self.demo_source.kind == "expert" else "reading demos")
         self.demos, summary = load_demos(self.demo_source, self.config.task, s.demo_noise, self.config.seed,
-                                         s.camera_size, like=self.replay)
+                                         s.camera_size, like=self.replay, occlusion=s.occlusion)
         self.logger.scalars("demos", summary.scalars(), 0)
         self._print(str(summary))
 
@@ -384,7 +385,8 @@ class Trainer:
     def _record_video(self) -> Path | None:
         self._progress.phase("recording video")
         return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config),
-                                            self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size)[1]
+                                            self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size,
+                                            occlusion=self.schedule.occlusion)[1]
 
     def _write_curve(self) -> None:
         c = self.config
