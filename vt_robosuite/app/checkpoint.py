@@ -279,6 +279,16 @@ def find_checkpoint(path: Path, quiet: bool = False) -> Path:
                           f"{MANIFEST})")
 
 
+def describe_last_saved(run_dir: Path) -> str:
+    """What a resume of ``run_dir`` would start from, in words (for the message after a failed save)."""
+    try:
+        checkpoint = find_checkpoint(run_dir, quiet=True)
+    except CheckpointError:
+        return "no checkpoint of this run was saved"
+    steps = (manifest_meta(checkpoint) or {}).get("env_steps", "?")
+    return f"the last saved checkpoint is {checkpoint.name} at {steps} env steps ({checkpoint})"
+
+
 def verify_checkpoint(checkpoint: Path) -> dict:
     """Check every file against the manifest; returns the manifest. Raises CheckpointError naming the bad file."""
     checkpoint = Path(checkpoint)

@@ -1,7 +1,8 @@
-"""`vt-slac compare`: a task x encoder x occlusion x seed grid of training runs, then the paper's Figure 4/5 analog (eval success,
-mean ± std across seeds, per encoder) and a table: env steps to 50% / 80% success (each seed's first evaluation at
-or above it: mean ± std over seeds, and how many seeds got there) beside the seed paper's, final success with its
-95% interval, the paper's score (25 x success rate), wall-clock per 1k env steps, parameters.
+"""`vt-slac compare`: a task x encoder x occlusion x seed grid of training runs, then the paper's Figure 4/5 analog
+(eval success, mean ± std across seeds, per encoder and occlusion level) and a table: env steps to 50% / 80%
+success (each seed's first evaluation at or above it: mean ± std over seeds, and how many seeds got there) beside
+the seed paper's, final success with its 95% interval, the paper's score (25 x success rate), wall-clock per 1k env
+steps, parameters.
 
 The grid is incremental: a finished run (summary.json at the asked step count) is reused, an unfinished one resumed,
 so the same command can be rerun after an interruption or with more --steps. The cells run in local processes
@@ -47,9 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--occlusions", nargs="+", default=[DEFAULT_OCCLUSION], metavar="LEVEL",
-                        help=f"camera occlusion levels to train and evaluate each cell under ({', '.join(OCCLUSION_LEVELS)}; "
-                             f"default {DEFAULT_OCCLUSION}); a level other than {DEFAULT_OCCLUSION} names its cells "
-                             "<task>-<encoder>-occlusion_<level>-s<seed>")
+                        help=f"camera occlusion levels to train and evaluate each cell under "
+                             f"({', '.join(OCCLUSION_LEVELS)}; default {DEFAULT_OCCLUSION}); a level other than "
+                             f"{DEFAULT_OCCLUSION} names its cells <task>-<encoder>-occlusion_<level>-s<seed>")
     parser.add_argument("--steps", type=int, help="env steps per run (default: the preset's)")
     parser.add_argument("--preset", default="cpu-quick", help=f"one of {', '.join(PRESETS)}")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",

@@ -1,7 +1,7 @@
-"""The comparison's table: per task, encoder and occlusion level, env steps to 50% / 80% success (each seed's first evaluation at or
-above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled over seeds with its
-95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows (comparison.csv) and markdown
-(comparison.md). `compare.py` runs the grid and collects each cell's results for it."""
+"""The comparison's table: per task, encoder and occlusion level, env steps to 50% / 80% success (each seed's first
+evaluation at or above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled
+over seeds with its 95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows
+(comparison.csv) and markdown (comparison.md). `compare.py` runs the grid and collects each cell's results for it."""
 
 from __future__ import annotations
 
@@ -114,7 +114,8 @@ def markdown_table(rows: list[dict]) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
-        lines.append(f"| {r['task']} | {condition_label(r['encoder'], r['occlusion'])} | {r['seeds']} ({r['finished']}) | {r['env_steps']:,} | "
+        lines.append(f"| {r['task']} | {condition_label(r['encoder'], r['occlusion'])} | {r['seeds']} "
+                     f"({r['finished']}) | {r['env_steps']:,} | "
                      f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
                      f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
                      f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")

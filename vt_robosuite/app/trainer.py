@@ -56,8 +56,8 @@ class Trainer:
             from vt_robosuite.app.policy_io import build_slac
 
             self.slac = build_slac(config.slac_config(), action_dim, history_len, self.device)
-            if init is not None:
-                self._start_from(init)
+            if init is not None:  # the policy's weights, fresh optimizers (train has checked that it fits the task)
+                self.slac.load_state_dict(init.state_dict())
         else:
             self.slac = resume.slac.to(self.device)
             check_resume_fits(resume, config, action_dim, history_len)
@@ -93,11 +93,6 @@ class Trainer:
         random.seed(seed)
         np.random.seed(seed)
         torch.manual_seed(seed)
-
-    def _start_from(self, policy) -> None:
-        """The weights of ``policy`` (encoder, latent model, actor, critics, temperature, update count); fresh
-        optimizers. `vt-slac train` has checked that the policy fits the task."""
-        self.slac.load_state_dict(policy.state_dict())
 
     def _envs(self) -> dict:
         return {"train_env": self.env, "eval_env": self.eval_env}
@@ -142,15 +137,6 @@ class Trainer:
             return None
         return path
 
-    def _last_saved(self) -> str:
-        """What a resume would start from, for the message after a failed save."""
-        try:
-            checkpoint = ckpt.find_checkpoint(self.run_dir, quiet=True)
-        except ckpt.CheckpointError:
-            return "no checkpoint of this run was saved"
-        steps = (ckpt.manifest_meta(checkpoint) or {}).get("env_steps", "?")
-        return f"the last saved checkpoint is {checkpoint.name} at {steps} env steps ({checkpoint})"
-
     # --- the loop ------------------------------------------------------------------------------------------------
 
     def _pretraining(self) -> bool:
@@ -189,7 +175,7 @@ class Trainer:
                 path = self.save(f"signal {self.stop_signal}")
                 if path is None:
                     self._print(f"ERROR: stopped by {self.stop_signal} at {self.counters.env_steps} env steps, but "
-                                f"its checkpoint could not be written: {self._last_saved()}")
+                                f"its checkpoint could not be written: {ckpt.describe_last_saved(self.run_dir)}")
                     return 1
                 self._write_curve()
                 self._print(f"stopped by {self.stop_signal} at {self.counters.env_steps} env steps; checkpoint "
@@ -370,8 +356,8 @@ class Trainer:
         video = self._record_video() if self.schedule.video else None
         if self.save("end of run") is None:  # not a finished run: no summary.json, a non-zero exit
             self._print(f"ERROR: the run reached {c.env_steps} env steps but its final checkpoint could not be "
-                        f"written; {self._last_saved()}. Free the space, then vt-slac train --resume "
-                        f"{self.run_dir} redoes the rest.")
+                        f"written; {ckpt.describe_last_saved(self.run_dir)}. Free the space, then vt-slac train "
+                        f"--resume {self.run_dir} redoes the rest.")
             return 1
         self._write_curve()
         self._sync_wall_time()
