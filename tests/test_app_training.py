@@ -262,6 +262,7 @@ def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_traini
     assert facts["parameters"] > 0 and facts["hardware"] and facts["commit"]
     assert (facts["curriculum"], facts["demos"]) == (True, "none")  # cpu-quick's curriculum, compare's no demos
     assert facts["camera_size"] == 32  # TINY's, not cpu-quick's 64
+    assert 0 <= facts["random_success_rate"] <= 1 and facts["occlusion"] == "none"
     evaluations = read_csv(results / "ToyReach-v0-concat-s0.csv")
     assert evaluations == read_csv(tmp_path / "grid" / "ToyReach-v0-concat-s0" / "metrics.csv")
     manifest = json.loads((results / "manifest.json").read_text())

@@ -191,9 +191,14 @@ def test_run_curve_and_comparison_figures(tmp_path):
     grid, values = align_seeds(runs)
     assert grid.tolist() == [100, 200] and values.mean(0).tolist() == [0.0, 0.5]
     assert steps_to(0.5, grid, values.mean(0)) == 200 and steps_to(0.8, grid, values.mean(0)) is None
-    plot_comparison({"ToyReach-v0": {"fusion": runs, "concat": runs[:1]}}, tmp_path / "cmp.png")
-    for figure in ("curve.png", "cmp.png"):
+    curves = {"ToyReach-v0": {"fusion": runs, "concat": runs[:1]}}
+    plot_comparison(curves, tmp_path / "cmp.png")
+    # the random policy's line and the seed paper's points are drawn on top of the same curves
+    plot_comparison(curves, tmp_path / "cmp_ref.png", random_levels={"ToyReach-v0": 0.2},
+                    references={"ToyReach-v0": {"fusion": [(150, 0.5), (250, 0.8)]}})
+    for figure in ("curve.png", "cmp.png", "cmp_ref.png"):
         assert (tmp_path / figure).read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "cmp.png").read_bytes() != (tmp_path / "cmp_ref.png").read_bytes()
 
 
 def test_comparison_table_on_synthetic_curves():
@@ -210,14 +215,16 @@ def test_comparison_table_on_synthetic_curves():
     assert steps_to_over_seeds(0.95, curves)["reached"] == 0
     rate, low, high = pooled_final_success([(0.9, 10), (0.7, 10), (0.4, 10)])
     assert rate == 20 / 30 and (low, high) == wilson_interval(20, 30)
+    randoms = (0.2, 0.1, None)  # the random policy's success per seed (None: not recorded)
     results = {Cell("T", "fusion", seed): {"steps": s, "success": v, "final_episodes": 10, "wall_per_1k": 12.5,
-                                           "params": 1_500_000, "finished": True}
+                                           "params": 1_500_000, "finished": True, "random": randoms[seed]}
                for seed, (s, v) in enumerate(curves)}
     (row,) = table_rows(results, ["T"], ["fusion"])
     assert row["final_score"] == pytest.approx(25 * (0.9 + 0.7 + 0.4) / 3)
+    assert row["random_success_rate"] == pytest.approx(0.15)
     table = markdown_table([row])
     assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | - | 0.67 ± 0.21 | "
-            f"[{low:.2f}, {high:.2f}] | 16.7 | 12.5 | 1.50 M |") in table  # "-": the seed paper has no task T
+            f"[{low:.2f}, {high:.2f}] | 0.15 | 16.7 | 12.5 | 1.50 M |") in table  # "-": the seed paper has no task T
     door = {Cell("DoorOpen-v0", encoder, 0): results[Cell("T", "fusion", 0)] for encoder in ("fusion_seed", "concat")}
     seed_model, concat = table_rows(door, ["DoorOpen-v0"], ["fusion_seed", "concat"])
     assert (seed_model["seed_paper_steps_to_50pct"], seed_model["seed_paper_steps_to_80pct"]) == (24_500, 30_400)

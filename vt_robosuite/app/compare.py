@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app.comparison_table import condition_label, markdown_table, table_rows
+from vt_robosuite.app.comparison_table import THRESHOLDS, condition_label, markdown_table, table_rows
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
 from vt_robosuite.app.run_config import RUN_FILE
@@ -238,9 +238,18 @@ def collect(out: Path, cells: list[Cell]) -> dict:
                  "camera_size": schedule.get("camera_size"), "occlusion": cell.occlusion, "finished": bool(summary),
                  "parameters": summary.get("parameters") or _checkpoint_parameters(run_dir),
                  "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
+                 "random_success_rate": _random_success(run_dir),
                  "commit": summary.get("commit")}  # of the code that finished the run
         results[cell] = _result(rows, facts)
     return results
+
+
+def _random_success(run_dir: Path) -> float | None:
+    """The random policy's success rate on the run's evaluation episodes (measured at its start), if recorded."""
+    from vt_robosuite.app.report import BASELINE_FILE
+
+    path = run_dir / BASELINE_FILE
+    return json.loads(path.read_text())["success_rate"] if path.is_file() else None
 
 
 def _checkpoint_parameters(run_dir: Path) -> int | None:
@@ -260,6 +269,7 @@ def _result(rows: list[dict], facts: dict) -> dict:
             "success": np.array([float(r["eval_success_rate"]) for r in rows]),
             "final_episodes": int(float(rows[-1].get("eval_episodes") or 0)),
             "wall_per_1k": 1000 * float(rows[-1]["wall_time_s"]) / max(1.0, steps[-1]),
+            "random": facts.get("random_success_rate"),
             "params": facts.get("parameters"), "finished": bool(facts.get("finished"))}
 
 
@@ -316,8 +326,17 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
     curves = {t: per for t, per in curves.items() if per}
     if not curves:
         raise UsageError(f"no run in {out} has evaluation results yet")
-    plot_comparison(curves, out / FIGURE)
     rows = table_rows(results, tasks, encoders, occlusions)
+    # the random policy's level per task: the mean over the unoccluded cells that measured it (one value per seed)
+    randoms = {t: [r["random"] for c, r in results.items() if c.task == t and c.occlusion == DEFAULT_OCCLUSION
+                   and r.get("random") is not None] for t in tasks}
+    random_levels = {t: float(np.mean(values)) for t, values in randoms.items() if values}
+    references = {r["task"]: {} for r in rows}
+    for r in rows:
+        if r["seed_paper_steps_to_50pct"] is not None:
+            references[r["task"]][condition_label(r["encoder"], r["occlusion"])] = [
+                (r[f"seed_paper_steps_to_{int(t * 100)}pct"], t) for t in THRESHOLDS]
+    plot_comparison(curves, out / FIGURE, random_levels=random_levels, references=references)
     with open(out / TABLE_CSV, "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]))
         writer.writeheader()

@@ -85,8 +85,10 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
             key = f"steps_to_{int(threshold * 100)}pct"
             row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
                         f"seed_paper_{key}": paper_steps})
+        randoms = [results[c]["random"] for c in cells if results[c].get("random") is not None]
         row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                    final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
+                   random_success_rate=float(np.mean(randoms)) if randoms else None,
                    final_score=SCORE_PER_SUCCESS * float(finals.mean()),
                    wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
                    parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
@@ -109,19 +111,21 @@ def markdown_table(rows: list[dict]) -> str:
         return "?" if np.isnan(low) else f"[{low:.2f}, {high:.2f}]"
 
     lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | seed paper: 50% / 80% | "
-             "final success (mean ± std) | 95% interval | score (25 x success) | wall-clock s / 1k env steps | "
-             "parameters |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "final success (mean ± std) | 95% interval | random policy | score (25 x success) | "
+             "wall-clock s / 1k env steps | parameters |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
+        random_policy = "?" if r["random_success_rate"] is None else f"{r['random_success_rate']:.2f}"
         lines.append(f"| {r['task']} | {condition_label(r['encoder'], r['occlusion'])} | {r['seeds']} "
                      f"({r['finished']}) | {r['env_steps']:,} | "
                      f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
                      f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
-                     f"{r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
+                     f"{random_policy} | {r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
     return "\n".join(lines) + (
         "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
         "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
-        "evaluation episodes. Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env "
+        "evaluation episodes. Random policy: its success rate on the same evaluation episodes (uniform actions, "
+        "measured at the start of each run, mean over seeds). Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env "
         "steps at which its curve (Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and "
         "80%, read off the figures; its model is our fusion (its text) and fusion_seed (its published code).\n")

@@ -49,19 +49,35 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
     plt.close(fig)
 
 
-def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate") -> None:
-    """`curves[task][encoder]` = list of per-seed (steps, values) arrays; mean ± std across seeds on a shared grid."""
+def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate", random_levels: dict | None = None,
+                    references: dict | None = None) -> None:
+    """`curves[task][encoder]` = list of per-seed (steps, values) arrays; mean ± std across seeds on a shared grid.
+
+    ``random_levels[task]``: the random policy's value, a dashed line. ``references[task][encoder]``: (steps, value)
+    points of another source (the seed paper's), hollow markers in the encoder's colour."""
     plt = _pyplot()
     tasks = list(curves)
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False, constrained_layout=True)
+    colours = {}  # an encoder keeps its colour in every panel
     for ax, task in zip(axes[0], tasks):
-        for i, (encoder, runs) in enumerate(curves[task].items()):
+        references_shown = False
+        for encoder, runs in curves[task].items():
             grid, values = align_seeds(runs)
             if grid.size == 0:
                 continue
+            colour = colours.setdefault(encoder, f"C{len(colours)}")
             mean, std = values.mean(0), values.std(0)
-            ax.plot(grid, mean, "o-", ms=3, color=f"C{i}", label=f"{encoder} (n={len(runs)})")
-            ax.fill_between(grid, mean - std, mean + std, color=f"C{i}", alpha=0.2)
+            ax.plot(grid, mean, "o-", ms=3, color=colour, label=f"{encoder} (n={len(runs)})")
+            ax.fill_between(grid, mean - std, mean + std, color=colour, alpha=0.2)
+            points = ((references or {}).get(task) or {}).get(encoder)
+            if points:
+                x, y = zip(*points)
+                ax.plot(x, y, "D", ms=7, mfc="none", mec=colour, mew=1.5)
+                references_shown = True
+        if references_shown:  # one legend entry, in grey, for every encoder's points
+            ax.plot([], [], "D", ms=7, mfc="none", mec="0.4", mew=1.5, label="seed paper: 50 % / 80 % first reached")
+        if (random_levels or {}).get(task) is not None:
+            ax.axhline(random_levels[task], color="0.4", ls="--", lw=1, label="random policy")
         ax.set(title=task, xlabel="env steps", ylabel=metric.replace("_", " "))
         if metric == "eval_success_rate":
             ax.set_ylim(-0.03, 1.03)
