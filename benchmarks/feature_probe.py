@@ -5,7 +5,8 @@
 SLAC's actor sees only the encoder's features of its last frames. Where a task needs the hand's x-y read from the
 image (PegInsertion starts anywhere over the workspace), an actor can only be as precise as those features are.
 This plays ``--episodes`` episodes of uniform random actions (seeds apart from training's and evaluation's),
-encodes each frame with the run's latest checkpoint and with a freshly initialised encoder of the same config, and
+encodes each frame (by itself: an encoder's feature of a frame depends on that frame alone) with the run's latest
+checkpoint and with a freshly initialised encoder of the same config, and
 fits a ridge regression (standardised features, lambda 1) from each to the hand's position, on the first 70 % of
 the episodes; the figures are the remaining episodes' R^2 and RMSE (cm) per axis, beside the position's spread.
 
@@ -29,7 +30,6 @@ from vt_slac import constants as C
 from vt_slac.algorithm import SLAC
 
 from vt_robosuite.app import checkpoint as ckpt
-from vt_robosuite.app.rollout import make_history
 from vt_robosuite.app.run_config import read_run_config
 from vt_robosuite.app.tasks import make_env
 
@@ -50,18 +50,17 @@ def collect(run_dir: Path, episodes: int, steps: int) -> tuple[dict[str, np.ndar
     features, positions, episode_of = {k: [] for k in encoders}, [], []
     try:
         for i in tqdm(range(episodes), desc="probe episodes", unit="ep"):
-            obs, _ = env.reset(seed=PROBE_SEED + i)
-            history = make_history(trained)
-            history.reset(obs)
+            env.reset(seed=PROBE_SEED + i)
             for _ in range(steps):
                 action = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
                 obs, _, terminated, truncated, _ = env.step(action)
-                history.append(action, obs)
-                x = {k: torch.from_numpy(v[None]) for k, v in history.arrays().items()}
+                # one frame as a (batch 1, time 1) sequence
+                images = torch.from_numpy(np.ascontiguousarray(obs[C.OBS_PIXELS].transpose(2, 0, 1)))[None, None]
+                wrench = torch.from_numpy(np.asarray(obs[C.OBS_WRENCH], dtype=np.float32))[None, None]
+                history = torch.from_numpy(np.asarray(obs[C.OBS_WRENCH_HISTORY], dtype=np.float32))[None, None]
                 with torch.no_grad():
                     for name, slac in encoders.items():
-                        f = slac.encode(x[C.IMAGES], x[C.WRENCH], x[C.WRENCH_HISTORY])
-                        features[name].append(f[0, -1].numpy())
+                        features[name].append(slac.encode(images, wrench, history)[0, 0].numpy())
                 positions.append(hand.eef_pos.copy())
                 episode_of.append(i)
                 if terminated or truncated:
