@@ -155,6 +155,8 @@ def _run(args: argparse.Namespace) -> int:
                 target.write_bytes((out / name).read_bytes())
         return True
 
+    if todo:  # what is there already, drawn before the cells still to run take their hours
+        refresh()
     if args.ray:
         from vt_robosuite.app.ray_grid import run_grid_on_ray
 

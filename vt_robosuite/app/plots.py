@@ -57,7 +57,7 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
     points of another source (the seed paper's), hollow markers in the encoder's colour."""
     plt = _pyplot()
     tasks = list(curves)
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
     colours = {}  # an encoder keeps its colour in every panel
     for ax, task in zip(axes[0], tasks):
         references_shown = False
@@ -84,7 +84,8 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
             # the seed paper's axis: score = 25 x success rate
             _score_axis(ax)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        # below the panel: inside it the legend would hide the late evaluations and the seed paper's points
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
