@@ -305,7 +305,9 @@ def read_committed(results_dir: Path, cells: list[Cell]) -> dict:
     for cell in cells:
         table, facts = results_dir / f"{cell.name}.csv", results_dir / f"{cell.name}.json"
         if table.is_file() and facts.is_file() and (rows := read_csv(table)):
-            results[cell] = _result(rows, {"occlusion": cell.occlusion, **json.loads(facts.read_text())})
+            kept = json.loads(facts.read_text())
+            kept.setdefault("occlusion", cell.occlusion)  # kept before the facts recorded it: then the default
+            results[cell] = _result(rows, kept)
     return results
 
 
