@@ -34,7 +34,7 @@ import numpy as np
 from vt_robosuite.app.comparison_table import THRESHOLDS, condition_label, markdown_table, table_rows
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
-from vt_robosuite.app.run_config import RUN_FILE
+from vt_robosuite.app.run_config import RUN_FILE, override_field
 from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import UsageError, check_occlusion_setting, resolve_encoder, resolve_task
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, OCCLUSION_LEVELS
@@ -114,13 +114,14 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown --occlusions {' '.join(bad)}; valid levels: {', '.join(OCCLUSION_LEVELS)}")
     if len(set(args.occlusions)) != len(args.occlusions):
         raise UsageError(f"--occlusions has duplicates: {args.occlusions}")
-    if any(o.partition("=")[0].strip().rpartition(".")[2] == "occlusion" for o in args.overrides):
+    if any(override_field(o) == "occlusion" for o in args.overrides):
         raise UsageError("choose the occlusion with --occlusions, not --set (it names the cells)")
     out = args.out or Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     out = out.resolve()  # the cells' commands name their run folders wherever they run (a Ray node)
-    for task in tasks if set(args.occlusions) - {DEFAULT_OCCLUSION} else ():
-        check_occlusion_setting(task)
+    if any(o != DEFAULT_OCCLUSION for o in args.occlusions):  # before any cell starts, not in each cell's log
+        for task in tasks:
+            check_occlusion_setting(task)
     cells = [Cell(t, e, s, o) for t in tasks for e in encoders for o in args.occlusions for s in args.seeds]
     from vt_robosuite.app.train import auto_threads
 

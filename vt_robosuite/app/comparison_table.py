@@ -126,6 +126,7 @@ def markdown_table(rows: list[dict]) -> str:
         "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
         "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
         "evaluation episodes. Random policy: its success rate on the same evaluation episodes (uniform actions, "
-        "measured at the start of each run, mean over seeds). Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env "
-        "steps at which its curve (Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and "
-        "80%, read off the figures; its model is our fusion (its text) and fusion_seed (its published code).\n")
+        "measured at the start of each run, mean over seeds). Score: the seed paper's metric, 25 x the mean final "
+        "success rate. Seed paper: the env steps at which its curve (Figs. 4 and 5, seed 0, on the original "
+        "PyBullet benchmark) first reaches 50% and 80%, read off the figures; its model is our fusion (its text) and "
+        "fusion_seed (its published code).\n")

@@ -99,7 +99,7 @@ def build_run_config(
 def _take_model_fields(config: RunConfig, source: str, policy: dict, overrides: list[str]) -> None:
     from vt_slac.config import MODEL_FIELDS
 
-    given = {item.partition("=")[0].strip().rpartition(".")[2] for item in overrides or ()}
+    given = {override_field(item) for item in overrides or ()}
     def same(a, b) -> bool:  # tuples and lists alike (a config read back from JSON holds lists)
         return json.dumps(a) == json.dumps(b)
 
@@ -152,6 +152,11 @@ def validate(config: RunConfig) -> None:
 def override_keys(config: RunConfig) -> list[str]:
     schedule_keys = [f.name for f in dataclasses.fields(Schedule) if f.name != "slac_overrides"]
     return [f"schedule.{k}" for k in schedule_keys] + [f"slac.{k}" for k in config.slac if k != "encoder"]
+
+
+def override_field(item: str) -> str:
+    """The field a `--set key=value` names, without its section: "schedule.demos=none" -> "demos"."""
+    return item.partition("=")[0].strip().rpartition(".")[2]
 
 
 def apply_overrides(config: RunConfig, overrides: list[str]) -> bool:
