@@ -225,6 +225,11 @@ def test_comparison_table_on_synthetic_curves():
     table = markdown_table([row])
     assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | - | 0.67 ± 0.21 | "
             f"[{low:.2f}, {high:.2f}] | 0.15 | 16.7 | 12.5 | 1.50 M |") in table  # "-": the seed paper has no task T
+    # seed 2's random level, measured on the same episodes by another encoder's run, fills the gap
+    other = {Cell("T", "concat", 2): {**results[Cell("T", "fusion", 2)], "random": 0.3}}
+    assert table_rows({**results, **other}, ["T"], ["fusion"])[0]["random_success_rate"] == pytest.approx(0.2)
+    assert table_rows({**results, **{Cell("T", "concat", 2, "high"): other[Cell("T", "concat", 2)]}}, ["T"],
+                      ["fusion"])[0]["random_success_rate"] == pytest.approx(0.15)  # other episodes: not taken
     door = {Cell("DoorOpen-v0", encoder, 0): results[Cell("T", "fusion", 0)] for encoder in ("fusion_seed", "concat")}
     seed_model, concat = table_rows(door, ["DoorOpen-v0"], ["fusion_seed", "concat"])
     assert (seed_model["seed_paper_steps_to_50pct"], seed_model["seed_paper_steps_to_80pct"]) == (24_500, 30_400)

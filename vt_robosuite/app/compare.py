@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app.comparison_table import THRESHOLDS, condition_label, markdown_table, table_rows
+from vt_robosuite.app.comparison_table import THRESHOLDS, condition_label, markdown_table, random_levels, table_rows
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
 from vt_robosuite.app.run_config import RUN_FILE, override_field
@@ -332,16 +332,16 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
     if not curves:
         raise UsageError(f"no run in {out} has evaluation results yet")
     rows = table_rows(results, tasks, encoders, occlusions)
-    # the random policy's level per task: the mean over the unoccluded cells that measured it (one value per seed)
-    randoms = {t: [r["random"] for c, r in results.items() if c.task == t and c.occlusion == DEFAULT_OCCLUSION
-                   and r.get("random") is not None] for t in tasks}
-    random_levels = {t: float(np.mean(values)) for t, values in randoms.items() if values}
+    # the random policy's level per task: the mean over the seeds of the unoccluded episodes
+    randoms = {t: [rate for (task, occlusion, _), rate in random_levels(results).items()
+                   if task == t and occlusion == DEFAULT_OCCLUSION] for t in tasks}
+    task_random_levels = {t: float(np.mean(values)) for t, values in randoms.items() if values}
     references = {r["task"]: {} for r in rows}
     for r in rows:
         if r["seed_paper_steps_to_50pct"] is not None:
             references[r["task"]][condition_label(r["encoder"], r["occlusion"])] = [
                 (r[f"seed_paper_steps_to_{int(t * 100)}pct"], t) for t in THRESHOLDS]
-    plot_comparison(curves, out / FIGURE, random_levels=random_levels, references=references)
+    plot_comparison(curves, out / FIGURE, random_levels=task_random_levels, references=references)
     with open(out / TABLE_CSV, "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]))
         writer.writeheader()

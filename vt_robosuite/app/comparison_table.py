@@ -60,6 +60,12 @@ def pooled_final_success(finals: list[tuple[float, int]]) -> tuple[float, float,
     return successes / trials, low, high
 
 
+def random_levels(results: dict) -> dict:
+    """The random policy's success rate per (task, occlusion level, seed) from the runs that measured it: its
+    episodes depend on those three (and the preset, one per grid), not on the encoder."""
+    return {(c.task, c.occlusion, c.seed): r["random"] for c, r in results.items() if r.get("random") is not None}
+
+
 def table_rows(results: dict, tasks: list[str], encoders: list[str],
                occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> list[dict]:
     """A row per task, encoder and occlusion level with results (``results``: cell -> compare's result; a cell has
@@ -67,6 +73,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
     from vt_robosuite.app.plots import align_seeds
     from vt_robosuite.app.rollout import SCORE_PER_SUCCESS
 
+    random = random_levels(results)  # a run that did not record its level takes another's on the same episodes
     rows = []
     for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
         cells = [c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)]
@@ -85,7 +92,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
             key = f"steps_to_{int(threshold * 100)}pct"
             row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
                         f"seed_paper_{key}": paper_steps})
-        randoms = [results[c]["random"] for c in cells if results[c].get("random") is not None]
+        randoms = [random[key] for key in {(c.task, c.occlusion, c.seed) for c in cells} if key in random]
         row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                    final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
                    random_success_rate=float(np.mean(randoms)) if randoms else None,
@@ -126,7 +133,7 @@ def markdown_table(rows: list[dict]) -> str:
         "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
         "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
         "evaluation episodes. Random policy: its success rate on the same evaluation episodes (uniform actions, "
-        "measured at the start of each run, mean over seeds). Score: the seed paper's metric, 25 x the mean final "
-        "success rate. Seed paper: the env steps at which its curve (Figs. 4 and 5, seed 0, on the original "
+        "measured at the start of each run, mean over seeds; the episodes are the same for every encoder). Score: "
+        "the seed paper's metric, 25 x the mean final success rate. Seed paper: the env steps at which its curve (Figs. 4 and 5, seed 0, on the original "
         "PyBullet benchmark) first reaches 50% and 80%, read off the figures; its model is our fusion (its text) and "
         "fusion_seed (its published code).\n")
