@@ -1,4 +1,4 @@
-"""vt-slac train / eval / compare end to end on the numpy ToyReach task with a tiny SLAC (small budgets)."""
+"""vt-slac train / eval end to end on the numpy ToyReach task with a tiny SLAC (small budgets)."""
 
 from __future__ import annotations
 
@@ -13,21 +13,12 @@ from pathlib import Path
 
 import pytest
 import torch
+from tiny_run import SETS, TINY
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.cli import main
 from vt_robosuite.app.metrics import read_csv
 
-# A SLAC small enough for ~20 updates/s on one core, and a schedule that reaches every phase within 300 steps:
-# 100 random steps (2 ToyReach episodes), 10 model pre-training updates, then one paired update per env step.
-TINY = [
-    "camera_size=32", "model_batch_size=4", "ac_batch_size=16", "ac_windows_per_sequence=4", "seq_len=4",
-    "feature_dim=16", "z1_dim=8", "z2_dim=16", "latent_hidden_dim=32", "image_feature_dim=32", "ac_hidden_dim=32",
-    "conv_channels=4,8,8,8", "decoder_channels=16,8,8,4", "lstm_hidden_dim=8", "tactile_feature_dim=8",
-    "initial_random_steps=100", "pretrain_model_updates=10", "update_every=1", "eval_every_episodes=2",
-    "eval_episodes=2", "baseline_episodes=2", "checkpoint_every_steps=100", "replay_capacity=1000",
-]
-SETS = [arg for item in TINY for arg in ("--set", item)]
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -221,23 +212,6 @@ def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     assert rows == sorted(rows) and len(rows) == len(set(rows)), "rows past the checkpoint were not dropped"
 
 
-@pytest.mark.slow
-def test_compare_draws_the_grid_plot_and_table(tmp_path):
-    out = tmp_path / "grid"
-    args = ["compare", "--tasks", "ToyReach-v0", "--encoders", "fusion", "concat", "--seeds", "0", "--steps", "150",
-            "--out", str(out), "--jobs", "2", "--threads", "1", *SETS, "--set", "video=false"]
-    assert main(args) == 0
-    table = (out / "comparison.md").read_text()
-    assert "| ToyReach-v0 | fusion | 1 (1) | 150 |" in table and "| ToyReach-v0 | concat | 1 (1) | 150 |" in table
-    assert (out / "comparison.png").read_bytes()[:4] == b"\x89PNG"
-    rows = read_csv(out / "comparison.csv")
-    assert [r["encoder"] for r in rows] == ["fusion", "concat"] and all(float(r["parameters"]) > 0 for r in rows)
-    # rerunning reuses the finished runs
-    started = time.monotonic()
-    assert main(args) == 0
-    assert time.monotonic() - started < 20
-
-
 def test_compare_reports_the_parameters_of_an_unfinished_run_from_its_checkpoint(short_run, tmp_path):
     from vt_robosuite.app.compare import Cell, collect
 
@@ -249,43 +223,6 @@ def test_compare_reports_the_parameters_of_an_unfinished_run_from_its_checkpoint
     assert facts["finished"] is False and facts["parameters"] == parameters > 0
     shutil.rmtree(tmp_path / cell.name / "checkpoints")
     assert collect(tmp_path, [cell])[cell]["facts"]["parameters"] is None
-
-
-@pytest.mark.slow
-def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_training(tmp_path):
-    results = tmp_path / "results"
-    grid = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--seeds", "0", "1", "--steps", "150",
-            "--jobs", "2", "--threads", "1", *SETS, "--set", "video=false", "--results", str(results)]
-    assert main([*grid, "--out", str(tmp_path / "grid")]) == 0
-    facts = json.loads((results / "ToyReach-v0-concat-s1.json").read_text())
-    assert (facts["seed"], facts["env_steps"], facts["target_env_steps"], facts["finished"]) == (1, 150, 150, True)
-    assert facts["parameters"] > 0 and facts["hardware"] and facts["commit"]
-    assert (facts["curriculum"], facts["demos"]) == (True, "none")  # cpu-quick's curriculum, compare's no demos
-    assert facts["camera_size"] == 32  # TINY's, not cpu-quick's 64
-    assert 0 <= facts["random_success_rate"] <= 1 and facts["occlusion"] == "none"
-    evaluations = read_csv(results / "ToyReach-v0-concat-s0.csv")
-    assert evaluations == read_csv(tmp_path / "grid" / "ToyReach-v0-concat-s0" / "metrics.csv")
-    manifest = json.loads((results / "manifest.json").read_text())
-    assert manifest["cells"] == ["ToyReach-v0-concat-s0", "ToyReach-v0-concat-s1"]
-    assert manifest["command"].startswith("vt-slac ") and manifest["torch"] and manifest["machine"]
-    table = (results / "comparison.md").read_text()
-    # --draw-only runs nothing, also for a cell that has not started
-    assert main([*grid, "--out", str(tmp_path / "grid"), "--draw-only", "--seeds", "0", "1", "2"]) == 0
-    assert not (tmp_path / "grid" / "ToyReach-v0-concat-s2").exists()
-    # a fresh clone: the committed files, no run folders. Nothing trains; the table comes back the same
-    shutil.rmtree(tmp_path / "grid")
-    (results / "comparison.md").unlink()
-    started = time.monotonic()
-    assert main([*grid, "--out", str(tmp_path / "fresh")]) == 0
-    assert time.monotonic() - started < 20
-    assert not (tmp_path / "fresh" / "ToyReach-v0-concat-s0").exists()
-    assert (results / "comparison.md").read_text() == table
-    # a cell kept unfinished runs again, from the start (its checkpoints went with its run folder)
-    facts["finished"] = False
-    (results / "ToyReach-v0-concat-s1.json").write_text(json.dumps(facts))
-    assert main([*grid, "--out", str(tmp_path / "fresh")]) == 0
-    assert (tmp_path / "fresh" / "ToyReach-v0-concat-s1" / "summary.json").is_file()
-    assert not (tmp_path / "fresh" / "ToyReach-v0-concat-s0").exists()
 
 
 def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):
@@ -399,50 +336,3 @@ def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path
     resumed = ckpt.load_checkpoint(run_dir).trainer_state["demos"]
     assert all(torch.equal(torch.as_tensor(resumed[k]), torch.as_tensor(demos[k]))
                for k in ("images", "actions", "rewards", "episode_step"))
-
-
-def test_a_local_ray_start_that_timed_out_is_cleaned_up_and_tried_again():
-    """Ray's node registration has a fixed 30 s: a start that ran out (here a stand-in that spawns a process and
-    raises Ray's exception) has its processes killed, and the next start is the one kept."""
-    import subprocess
-    import sys
-    from types import SimpleNamespace
-
-    import psutil
-
-    from vt_robosuite.app.ray_grid import start_local_ray
-
-    spawned = []
-
-    def init(**kwargs):
-        if not spawned:
-            spawned.append(subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]))
-            raise Exception("The current node timed out during startup. This could happen because ...")
-
-    def broken_init(**kwargs):
-        raise ValueError("another failure")
-
-    start_local_ray(SimpleNamespace(init=init))
-    assert len(spawned) == 1 and not psutil.pid_exists(spawned[0].pid)  # killed and reaped, not left running
-    with pytest.raises(ValueError, match="another failure"):  # anything else is raised at once
-        start_local_ray(SimpleNamespace(init=broken_init))
-
-
-@pytest.mark.slow
-def test_compare_runs_its_cells_on_a_local_ray_instance_and_resumes_a_started_cell(tmp_path):
-    """--ray local: each cell is a Ray task (one CPU each) on a Ray instance started for the grid. A cell stopped
-    after its first checkpoint (here by the local runner) is resumed from it, a new one starts fresh.
-
-    One Ray start per test: Ray gives a starting node a fixed 30 s to register, which a second start on a machine
-    busy with the other test worker once overran."""
-    pytest.importorskip("ray")
-    out = tmp_path / "grid"
-    base = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--out", str(out), *SETS, "--set",
-            "video=false"]
-    assert main([*base, "--seeds", "0", "--steps", "100"]) == 0  # seed 0 to its first checkpoint, no Ray
-    assert ckpt.find_checkpoint(out / "ToyReach-v0-concat-s0", quiet=True).name.startswith("step_000000100")
-    assert main([*base, "--ray", "local", "--seeds", "0", "1", "--steps", "200"]) == 0
-    logs = {seed: (out / "logs" / f"ToyReach-v0-concat-s{seed}.log").read_text() for seed in (0, 1)}
-    assert logs[0].count("resuming") == 1 and "resuming" not in logs[1], logs  # seed 0 resumed, seed 1 fresh
-    rows = read_csv(out / "comparison.csv")
-    assert [(r["encoder"], r["seeds"], r["env_steps"]) for r in rows] == [("concat", "2", "200")]
