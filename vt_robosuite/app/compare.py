@@ -333,7 +333,8 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
         raise UsageError(f"no run in {out} has evaluation results yet")
     rows = table_rows(results, tasks, encoders, occlusions)
     # the random policy's level per task: the mean over the seeds of the unoccluded episodes
-    randoms = {t: [rate for (task, occlusion, _), rate in random_levels(results).items()
+    levels = random_levels(results)
+    randoms = {t: [rate for (task, occlusion, _), rate in levels.items()
                    if task == t and occlusion == DEFAULT_OCCLUSION] for t in tasks}
     task_random_levels = {t: float(np.mean(values)) for t, values in randoms.items() if values}
     references = {r["task"]: {} for r in rows}

@@ -92,7 +92,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
             key = f"steps_to_{int(threshold * 100)}pct"
             row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
                         f"seed_paper_{key}": paper_steps})
-        randoms = [random[key] for key in {(c.task, c.occlusion, c.seed) for c in cells} if key in random]
+        randoms = [random[key] for key in ((task, occlusion, c.seed) for c in cells) if key in random]
         row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                    final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
                    random_success_rate=float(np.mean(randoms)) if randoms else None,
