@@ -199,6 +199,13 @@ def test_run_curve_and_comparison_figures(tmp_path):
     for figure in ("curve.png", "cmp.png", "cmp_ref.png"):
         assert (tmp_path / figure).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "cmp.png").read_bytes() != (tmp_path / "cmp_ref.png").read_bytes()
+    # fusion_seed shares fusion's paper points: drawn once, in fusion's colour, not again over it in its own
+    curves = {"ToyReach-v0": {"fusion": runs, "fusion_seed": runs[:1]}}
+    points = [(150, 0.5), (250, 0.8)]
+    plot_comparison(curves, tmp_path / "once.png", references={"ToyReach-v0": {"fusion": points}})
+    plot_comparison(curves, tmp_path / "shared.png", references={"ToyReach-v0": {"fusion": points,
+                                                                                "fusion_seed": points}})
+    assert (tmp_path / "once.png").read_bytes() == (tmp_path / "shared.png").read_bytes()
 
 
 def test_comparison_table_on_synthetic_curves():

@@ -60,7 +60,7 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
     colours = {}  # an encoder keeps its colour in every panel
     for ax, task in zip(axes[0], tasks):
-        references_shown = False
+        references_drawn = set()
         for encoder, runs in curves[task].items():
             grid, values = align_seeds(runs)
             if grid.size == 0:
@@ -69,12 +69,14 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
             mean, std = values.mean(0), values.std(0)
             ax.plot(grid, mean, "o-", ms=3, color=colour, label=f"{encoder} (n={len(runs)})")
             ax.fill_between(grid, mean - std, mean + std, color=colour, alpha=0.2)
-            points = ((references or {}).get(task) or {}).get(encoder)
-            if points:
+            points = tuple(((references or {}).get(task) or {}).get(encoder) or ())
+            # once per panel: fusion_seed's points are fusion's (the paper has one model), and a second colour on the
+            # same diamonds would hide the first
+            if points and points not in references_drawn:
                 x, y = zip(*points)
                 ax.plot(x, y, "D", ms=7, mfc="none", mec=colour, mew=1.5)
-                references_shown = True
-        if references_shown:  # one legend entry, in grey, for every encoder's points
+                references_drawn.add(points)
+        if references_drawn:  # one legend entry, in grey, for every encoder's points
             ax.plot([], [], "D", ms=7, mfc="none", mec="0.4", mew=1.5, label="seed paper: 50 % / 80 % first reached")
         if (random_levels or {}).get(task) is not None:
             ax.axhline(random_levels[task], color="0.4", ls="--", lw=1, label="random policy")
