@@ -1,6 +1,6 @@
 """A loopback stand-in for the Hugging Face Hub, just big enough for `huggingface_hub`'s real client.
 
-Tests point ``HF_ENDPOINT`` at it (the ``loopback_hub`` fixture at the end of this file) so that
+Tests point ``HF_ENDPOINT`` at it (the ``loopback_hub`` fixture, hub_fixture.py) so that
 push and pull go through exactly the client code users run, without any network. It speaks the parts of
 the Hub HTTP API that huggingface_hub 1.33 uses for:
 
@@ -23,7 +23,7 @@ what the fixture sets. Downloads never use Xet here because responses carry no `
 Access rules follow the real Hub closely enough for the error paths: a token maps to a user and a role
 ("write" or "read"); reading a private or missing repo without a token answers 401 (``X-Error-Code:
 RepoNotFound``), with a token 404; writing without a token answers 401 and with a read token or into
-someone else's namespace 403. Everything lives in memory and the server binds 127.0.0.1 on a free port.
+someone else's namespace 403. Everything lives in memory (hub_state.py) and the server binds 127.0.0.1 on a free port.
 """
 
 from __future__ import annotations
@@ -34,162 +34,15 @@ import hashlib
 import json
 import re
 import threading
-import time
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, unquote, urlsplit
 
 import yaml
+from hub_state import (DEFAULT_GITATTRIBUTES, LFS_SIZE_THRESHOLD, ApiError, Commit, HubState, Repo, lfs_patterns,
+                       lfs_pointer)
 
 MAX_BODY_BYTES = 512 * 1024 * 1024  # refuse anything larger: a test has gone wrong
 SOCKET_TIMEOUT_S = 30  # a stuck client cannot hold a handler thread forever
-LFS_SIZE_THRESHOLD = 10 * 1024 * 1024  # the Hub stores files above this through LFS whatever their name
-
-# The .gitattributes a new repo starts with. The preupload check reads the LFS patterns back from the
-# repo's own .gitattributes, as the Hub does, so a repo can change them with a commit.
-DEFAULT_GITATTRIBUTES = "".join(
-    f"{pattern} filter=lfs diff=lfs merge=lfs -text\n"
-    for pattern in (
-        "*.safetensors", "*.bin", "*.pt", "*.pth", "*.ckpt", "*.npy", "*.npz", "*.parquet", "*.arrow",
-        "*.mp4", "*.png", "*.jpg", "*.jpeg", "*.gz", "*.zip",
-    )
-)
-
-
-def git_blob_oid(content: bytes) -> str:
-    """The id git gives a file's content (what the Hub reports as a regular file's ``oid`` / ETag)."""
-    return hashlib.sha1(b"blob %d\0" % len(content) + content).hexdigest()
-
-
-def lfs_pointer(sha256: str, size: int) -> bytes:
-    """The small pointer file git keeps in the tree for an LFS object."""
-    return f"version https://git-lfs.github.com/spec/v1\noid sha256:{sha256}\nsize {size}\n".encode()
-
-
-@dataclass(frozen=True)
-class StoredFile:
-    path: str
-    size: int
-    sha256: str  # key of the content in HubState.blobs
-    lfs: bool
-    content_oid: str  # git blob id of the content itself
-
-    @property
-    def git_oid(self) -> str:
-        """What git keeps in the tree: the content, or for LFS files the pointer that names it."""
-        return git_blob_oid(lfs_pointer(self.sha256, self.size)) if self.lfs else self.content_oid
-
-    @property
-    def etag(self) -> str:
-        return self.sha256 if self.lfs else self.content_oid
-
-
-@dataclass
-class Commit:
-    oid: str
-    parent: str | None
-    summary: str
-    files: dict[str, StoredFile]
-    created_at: str
-
-
-@dataclass
-class Repo:
-    repo_type: str  # "model" or "dataset"
-    repo_id: str
-    private: bool
-    commits: dict[str, Commit] = field(default_factory=dict)
-    branches: dict[str, str] = field(default_factory=dict)  # name -> commit oid
-    tags: dict[str, str] = field(default_factory=dict)
-
-    @property
-    def owner(self) -> str:
-        return self.repo_id.split("/")[0]
-
-    def resolve(self, revision: str) -> Commit | None:
-        """A branch, a tag or a full commit id -> the commit (None when unknown)."""
-        for prefix in ("refs/heads/", "refs/tags/"):
-            revision = revision.removeprefix(prefix)
-        oid = self.branches.get(revision) or self.tags.get(revision)
-        if oid is None and revision in self.commits:
-            oid = revision
-        return self.commits.get(oid) if oid else None
-
-
-class ApiError(Exception):
-    """An HTTP error answer, with the headers huggingface_hub reads to pick its exception type."""
-
-    def __init__(self, status: int, message: str, error_code: str | None = None, headers: dict | None = None):
-        super().__init__(message)
-        self.status, self.message, self.error_code, self.headers = status, message, error_code, headers or {}
-
-
-class HubState:
-    """Everything the server knows: users' tokens, repos, and a content-addressed blob store."""
-
-    def __init__(self, tokens: dict[str, tuple[str, str]]):
-        self.tokens = dict(tokens)  # token -> (user, "write" | "read")
-        self.repos: dict[tuple[str, str], Repo] = {}
-        self.blobs: dict[str, bytes] = {}  # sha256 hex -> content
-        self.requests: list[tuple[str, str, int]] = []  # (method, path, status), for tests to inspect
-        self.lock = threading.RLock()
-        self._commit_counter = 0
-
-    # --- storage -------------------------------------------------------------------------------------
-    def store_file(self, path: str, content: bytes, lfs: bool) -> StoredFile:
-        sha256 = hashlib.sha256(content).hexdigest()
-        self.blobs[sha256] = content
-        return StoredFile(path=path, size=len(content), sha256=sha256, lfs=lfs, content_oid=git_blob_oid(content))
-
-    def new_commit(self, repo: Repo, parent: Commit | None, summary: str, files: dict[str, StoredFile]) -> Commit:
-        self._commit_counter += 1
-        seed = json.dumps([parent.oid if parent else None, summary, sorted(f.git_oid for f in files.values()),
-                           self._commit_counter, time.time_ns()])
-        commit = Commit(oid=hashlib.sha1(seed.encode()).hexdigest(), parent=parent.oid if parent else None,
-                        summary=summary, files=files, created_at=_now())
-        repo.commits[commit.oid] = commit
-        return commit
-
-    # --- access --------------------------------------------------------------------------------------
-    def user_for(self, authorization: str | None) -> tuple[str | None, str | None]:
-        """(user, role) for an ``Authorization`` header; (None, None) when absent; 401 when unknown."""
-        if not authorization:
-            return None, None
-        token = authorization.removeprefix("Bearer ").strip()
-        if token not in self.tokens:
-            raise ApiError(401, "Invalid credentials in Authorization header")
-        return self.tokens[token]
-
-    def readable_repo(self, repo_type: str, repo_id: str, user: str | None) -> Repo:
-        repo = self.repos.get((repo_type, repo_id))
-        if repo is None or (repo.private and user != repo.owner):
-            # the Hub does not reveal whether a private repo exists
-            if user is None:
-                raise ApiError(401, "Repository not found", "RepoNotFound")
-            raise ApiError(404, "Repository not found", "RepoNotFound")
-        return repo
-
-    def writable_repo(self, repo_type: str, repo_id: str, user: str | None, role: str | None) -> Repo:
-        if user is None:
-            raise ApiError(401, "You must be authenticated to write to a repository")
-        repo = self.readable_repo(repo_type, repo_id, user)
-        if role != "write" or user != repo.owner:
-            raise ApiError(403, f"You don't have the rights to write to {repo_type}s/{repo_id}")
-        return repo
-
-
-def _now() -> str:
-    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.000Z")
-
-
-def _lfs_patterns(commit: Commit | None, blobs: dict[str, bytes]) -> list[str]:
-    attributes = commit.files.get(".gitattributes") if commit else None
-    if attributes is None:
-        return []
-    lines = blobs[attributes.sha256].decode(errors="replace").splitlines()
-    return [line.split()[0] for line in lines if "filter=lfs" in line and line.split()]
-
 
 _REPO = r"(?P<repo>[^/]+/[^/]+)"
 _API_REPO = re.compile(rf"^/api/(?P<kind>models|datasets)/{_REPO}(?P<rest>/.*)?$")
@@ -470,7 +323,7 @@ class _Handler(BaseHTTPRequestHandler):
     def _preupload(self, repo_type, repo_id, revision, user, role) -> bool:
         repo = self.state.writable_repo(repo_type, repo_id, user, role)
         commit = repo.resolve(revision)
-        patterns = _lfs_patterns(commit, self.state.blobs)
+        patterns = lfs_patterns(commit, self.state.blobs)
         answers = []
         for item in self._json_body().get("files", []):
             sample = base64.b64decode(item.get("sample", ""))
@@ -631,73 +484,3 @@ class LoopbackHub:
         """The logged requests with this method whose path matches the regex ``pattern``."""
         with self.state.lock:
             return [r for r in self.state.requests if r[0] == method and re.search(pattern, r[1])]
-
-
-# --- pytest fixture ---------------------------------------------------------------------------------------------------
-
-USER = "alice"
-WRITE_TOKEN = "hf_loopback_alice_write"
-READ_TOKEN = "hf_loopback_alice_read"
-OTHER_USER = "bob"
-OTHER_TOKEN = "hf_loopback_bob_write"
-
-
-def point_client_at(endpoint: str, hf_home, monkeypatch, token: str | None) -> None:
-    """Aim huggingface_hub at `endpoint` with a fresh cache under `hf_home`, in this process and in subprocesses.
-
-    huggingface_hub 1.33 reads HF_ENDPOINT, HF_HOME, HF_HUB_OFFLINE and HF_HUB_DISABLE_XET once, into
-    `huggingface_hub.constants`, when it is first imported; the functions read those module attributes at call
-    time (`HfApi()` copies `constants.ENDPOINT` when constructed, hence no module-level `HfApi` singleton may be
-    used). So the constants are patched for this process and the variables set for child processes. The token is
-    read from HF_TOKEN on every request.
-    """
-    import os
-
-    from huggingface_hub import constants
-
-    hf_home = str(hf_home)
-    cache = os.path.join(hf_home, "hub")
-    env = {"HF_ENDPOINT": endpoint, "HF_HOME": hf_home, "HF_HUB_CACHE": cache, "HF_HUB_DISABLE_XET": "1",
-           "HF_HUB_DISABLE_TELEMETRY": "1", "HF_LEROBOT_HOME": os.path.join(hf_home, "lerobot"),
-           "HF_HUB_DISABLE_PROGRESS_BARS": "1"}
-    for name, value in env.items():
-        monkeypatch.setenv(name, value)
-    for name in ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE", "HUGGING_FACE_HUB_TOKEN", "HF_TOKEN"):
-        monkeypatch.delenv(name, raising=False)
-    if token is not None:
-        monkeypatch.setenv("HF_TOKEN", token)
-    patched = {
-        "ENDPOINT": endpoint,
-        "HUGGINGFACE_CO_URL_TEMPLATE": endpoint + "/{repo_id}/resolve/{revision}/{filename}",
-        "HF_HOME": hf_home,
-        "HF_HUB_CACHE": cache,
-        "HUGGINGFACE_HUB_CACHE": cache,
-        "HF_XET_CACHE": os.path.join(hf_home, "xet"),
-        "HF_TOKEN_PATH": os.path.join(hf_home, "token"),
-        "HF_STORED_TOKENS_PATH": os.path.join(hf_home, "stored_tokens"),
-        "HF_HUB_OFFLINE": False,
-        "HF_HUB_DISABLE_XET": True,
-    }
-    for name, value in patched.items():
-        if hasattr(constants, name):
-            monkeypatch.setattr(constants, name, value)
-
-
-try:
-    import pytest
-except ImportError:  # the server itself needs only the standard library (and PyYAML for the README check)
-    pytest = None
-
-if pytest is not None:
-
-    @pytest.fixture
-    def loopback_hub(tmp_path, monkeypatch):
-        """A running LoopbackHub with users alice (write and read tokens) and bob; the client logged in as alice
-        (HF_TOKEN = WRITE_TOKEN) with a fresh HF_HOME. Stopped at teardown."""
-        hub = LoopbackHub({WRITE_TOKEN: (USER, "write"), READ_TOKEN: (USER, "read"),
-                           OTHER_TOKEN: (OTHER_USER, "write")}).start()
-        try:
-            point_client_at(hub.url, tmp_path / "hf_home", monkeypatch, token=WRITE_TOKEN)
-            yield hub
-        finally:
-            hub.stop()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import USER, loopback_hub  # noqa: F401 - the fixture
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.cli import main

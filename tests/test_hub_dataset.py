@@ -6,7 +6,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
-from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import USER, loopback_hub  # noqa: F401 - the fixture
 
 from vt_robosuite.app import hub
 

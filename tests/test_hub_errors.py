@@ -6,7 +6,7 @@ import json
 import socket
 
 import pytest
-from hub_server import OTHER_USER, READ_TOKEN, USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import OTHER_USER, READ_TOKEN, USER, loopback_hub  # noqa: F401 - the fixture
 from test_hub_push_pull import write_policy_files
 
 from vt_robosuite.app import cli, hub

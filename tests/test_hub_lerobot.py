@@ -9,7 +9,7 @@ import shutil
 
 import pytest
 import torch
-from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import USER, loopback_hub  # noqa: F401 - the fixture
 from test_hub_push_pull import sha256
 
 from vt_robosuite.app import card_facts, cli, hub

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
-from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import USER, loopback_hub  # noqa: F401 - the fixture
 
 from vt_robosuite.app import card_facts, cards, cli, hub, repo_ids
 

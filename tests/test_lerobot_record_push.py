@@ -2,7 +2,7 @@
 back through `LeRobotDataset(repo_id)` from the loopback Hub."""
 
 import pytest
-from hub_server import USER, loopback_hub  # noqa: F401 - the fixture
+from hub_fixture import USER, loopback_hub  # noqa: F401 - the fixture
 
 from vt_robosuite.envs.registration import CONTROL_FREQ
 
