@@ -206,6 +206,26 @@ def test_run_curve_and_comparison_figures(tmp_path):
     plot_comparison(curves, tmp_path / "shared.png", references={"ToyReach-v0": {"fusion": points,
                                                                                 "fusion_seed": points}})
     assert (tmp_path / "once.png").read_bytes() == (tmp_path / "shared.png").read_bytes()
+    # a given style is the one drawn: concat alone in C0 solid is the default figure, in C3 it is not
+    alone = {"ToyReach-v0": {"concat": runs}}
+    plot_comparison(alone, tmp_path / "default.png")
+    for name, style in (("c0.png", ("C0", "-")), ("c3.png", ("C3", "-")), ("c0_dotted.png", ("C0", ":"))):
+        plot_comparison(alone, tmp_path / name, styles={"concat": style})
+    assert (tmp_path / "c0.png").read_bytes() == (tmp_path / "default.png").read_bytes()
+    assert len({(tmp_path / n).read_bytes() for n in ("c0.png", "c3.png", "c0_dotted.png")}) == 3
+
+
+def test_comparison_styles_follow_the_registry_and_the_occlusion_level():
+    """An encoder has one colour in every comparison figure, whatever it is drawn beside; occlusion changes the line."""
+    from vt_robosuite.app.compare import condition_styles
+
+    main = condition_styles(["fusion", "fusion_seed", "concat", "poe"], ["none"])
+    ablation = condition_styles(["concat_history", "concat", "fusion_k1"], ["none"])
+    occluded = condition_styles(["concat", "fusion"], ["none", "low", "high"])
+    assert main["concat"] == ablation["concat"] == occluded["concat"] and main["fusion"] == occluded["fusion"]
+    assert len({colour for colour, _ in {**main, **ablation}.values()}) == 6
+    assert {occluded[f"fusion{level}"] for level in ("", ", occlusion low", ", occlusion high")} == {
+        (main["fusion"][0], line) for line in ("-", "--", ":")}
 
 
 def test_comparison_table_on_synthetic_curves():

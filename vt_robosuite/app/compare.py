@@ -320,6 +320,17 @@ def _finished_in(result: dict | None, args) -> bool:
     return facts.get("preset") == args.preset and facts["env_steps"] >= (args.steps or facts["target_env_steps"])
 
 
+def condition_styles(encoders: list[str], occlusions: list[str]) -> dict:
+    """(colour, line style) per curve: the colour from the encoder's place in the registry and the line from the
+    occlusion level's, so that an encoder looks the same in every comparison figure whichever others it is drawn
+    beside, and its occluded curves are its colour, dashed (low) or dotted (high)."""
+    from vt_slac.encoders import ENCODERS
+
+    lines = ("-", "--", ":", "-.")
+    return {condition_label(e, o): (f"C{ENCODERS.index(e) % 10}", lines[OCCLUSION_LEVELS.index(o) % len(lines)])
+            for e in encoders for o in occlusions}
+
+
 def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str],
                   occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> None:
     from vt_robosuite.app.plots import plot_comparison
@@ -342,7 +353,8 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
         if r["seed_paper_steps_to_50pct"] is not None:
             references[r["task"]][condition_label(r["encoder"], r["occlusion"])] = [
                 (r[f"seed_paper_steps_to_{int(t * 100)}pct"], t) for t in THRESHOLDS]
-    plot_comparison(curves, out / FIGURE, random_levels=task_random_levels, references=references)
+    plot_comparison(curves, out / FIGURE, random_levels=task_random_levels, references=references,
+                    styles=condition_styles(encoders, occlusions))
     with open(out / TABLE_CSV, "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]))
         writer.writeheader()

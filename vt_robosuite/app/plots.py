@@ -50,24 +50,25 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
 
 
 def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate", random_levels: dict | None = None,
-                    references: dict | None = None) -> None:
+                    references: dict | None = None, styles: dict | None = None) -> None:
     """`curves[task][encoder]` = list of per-seed (steps, values) arrays; mean ± std across seeds on a shared grid.
 
     ``random_levels[task]``: the random policy's value, a dashed line. ``references[task][encoder]``: (steps, value)
-    points of another source (the seed paper's), hollow markers in the encoder's colour."""
+    points of another source (the seed paper's), hollow markers in the encoder's colour. ``styles[encoder]``:
+    (colour, line style); a curve without one takes the next unused colour and a solid line."""
     plt = _pyplot()
     tasks = list(curves)
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
-    colours = {}  # an encoder keeps its colour in every panel
+    styles = dict(styles or {})  # an encoder keeps its style in every panel
     for ax, task in zip(axes[0], tasks):
         references_drawn = set()
         for encoder, runs in curves[task].items():
             grid, values = align_seeds(runs)
             if grid.size == 0:
                 continue
-            colour = colours.setdefault(encoder, f"C{len(colours)}")
+            colour, line = styles.setdefault(encoder, (f"C{len(styles)}", "-"))
             mean, std = values.mean(0), values.std(0)
-            ax.plot(grid, mean, "o-", ms=3, color=colour, label=f"{encoder} (n={len(runs)})")
+            ax.plot(grid, mean, marker="o", ls=line, ms=3, color=colour, label=f"{encoder} (n={len(runs)})")
             ax.fill_between(grid, mean - std, mean + std, color=colour, alpha=0.2)
             points = tuple(((references or {}).get(task) or {}).get(encoder) or ())
             # once per panel: fusion_seed's points are fusion's (the paper has one model), and a second colour on the
