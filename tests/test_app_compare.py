@@ -46,7 +46,7 @@ def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_traini
     assert 0 <= facts["random_success_rate"] <= 1 and facts["occlusion"] == "none"
     evaluations = read_csv(results / "ToyReach-v0-concat-s0.csv")
     assert evaluations == read_csv(tmp_path / "grid" / "ToyReach-v0-concat-s0" / "metrics.csv")
-    manifest = json.loads((results / "manifest.json").read_text())
+    manifest = json.loads((results / "comparison.manifest.json").read_text())
     assert manifest["cells"] == ["ToyReach-v0-concat-s0", "ToyReach-v0-concat-s1"]
     assert manifest["command"].startswith("vt-slac ") and manifest["torch"] and manifest["machine"]
     table = (results / "comparison.md").read_text()
@@ -67,6 +67,13 @@ def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_traini
     assert main([*grid, "--out", str(tmp_path / "fresh")]) == 0
     assert (tmp_path / "fresh" / "ToyReach-v0-concat-s1" / "summary.json").is_file()
     assert not (tmp_path / "fresh" / "ToyReach-v0-concat-s0").exists()
+    # another drawing of the same cells (here one seed of two) beside the first, in the same folder: its own files
+    table = (results / "comparison.md").read_text()
+    assert main([*grid, "--out", str(tmp_path / "fresh"), "--seeds", "0", "--name", "seed0"]) == 0
+    assert (results / "comparison.md").read_text() == table and "| 2 (2) |" in table
+    assert "| 1 (1) |" in (results / "seed0.md").read_text() and read_csv(results / "seed0.csv")
+    assert (results / "seed0.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((results / "seed0.manifest.json").read_text())["cells"] == ["ToyReach-v0-concat-s0"]
 
 
 def test_a_local_ray_start_that_timed_out_is_cleaned_up_and_tried_again():

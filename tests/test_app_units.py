@@ -362,6 +362,7 @@ def test_compare_occlusion_levels_are_cells_of_their_own(tmp_path, capsys):
     assert "| DoorOpen-v0 | fusion, occlusion high | 1 (1) | 2,000 | not reached | not reached | - |" in table
     for flags, message in [(["--occlusions", "foggy"], "unknown --occlusions foggy"),
                            (["--set", "occlusion=high"], "--occlusions, not --set"),
-                           (["--tasks", "ToyReach-v0", "--occlusions", "none", "low"], "no occlusion setting")]:
+                           (["--tasks", "ToyReach-v0", "--occlusions", "none", "low"], "no occlusion setting"),
+                           (["--name", "../table"], "--name is the stem of file names")]:
         assert main(["compare", "--out", str(tmp_path / "grid"), *flags]) == 2
         assert message in capsys.readouterr().err

@@ -11,9 +11,12 @@ so the same command can be rerun after an interruption or with more --steps. The
 `--results DIR` keeps what the grid measured as small files to commit (checkpoints stay in --out): each cell's
 evaluations (``<cell>.csv``, its metrics.csv) and facts (``<cell>.json``: task, encoder, seed, preset, steps
 reached of how many, curriculum, demonstrations, image size, finished, parameters, hardware), the table, the
-figure, and ``manifest.json`` (commit, command, machine, torch). A cell finished there is not run again, so on a
-fresh clone the same command redraws the figure and table from the committed files, and runs only the cells still
-missing or unfinished.
+figure, and a manifest (commit, command, machine, torch). A cell finished there is not run again, so on a fresh
+clone the same command redraws the figure and table from the committed files, and runs only the cells still
+missing or unfinished. The table, figure and manifest are ``NAME.md``, ``NAME.csv``, ``NAME.png`` and
+``NAME.manifest.json`` (``--name``, default comparison), so that grids sharing cells (the input ablation and the
+occlusion study share the unoccluded fusion and concat cells with the main grid) keep them in one results folder,
+each drawing beside the others.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import shlex
 import subprocess
 import sys
@@ -39,10 +43,13 @@ from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import UsageError, check_occlusion_setting, resolve_encoder, resolve_task
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, OCCLUSION_LEVELS
 
-FIGURE = "comparison.png"
-TABLE_MD = "comparison.md"
-TABLE_CSV = "comparison.csv"
-RESULTS_MANIFEST = "manifest.json"
+DEFAULT_NAME = "comparison"
+
+
+def drawing_files(name: str) -> dict[str, str]:
+    """The files one drawing of the grid writes into --out and --results."""
+    return {"figure": f"{name}.png", "table_md": f"{name}.md", "table_csv": f"{name}.csv",
+            "manifest": f"{name}.manifest.json"}
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0"])
     parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])
@@ -75,7 +82,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--draw-only", action="store_true",
                         help="run nothing: draw the figure and table (and update --results) from what --out and "
                              "--results hold now, e.g. while the grid runs elsewhere")
-    parser.add_argument("--figure", type=Path, help=f"also copy the figure here (default only <out>/{FIGURE})")
+    parser.add_argument("--name", default=DEFAULT_NAME,
+                        help="the drawing's file names in --out and --results: NAME.md, NAME.csv, NAME.png and "
+                             "NAME.manifest.json (default %(default)s); another name draws a grid that shares cells "
+                             "with the first beside it")
+    parser.add_argument("--figure", type=Path, help="also copy the figure here (default only <out>/NAME.png)")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
 
 
@@ -106,6 +117,9 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown preset {args.preset!r}; valid presets: {', '.join(PRESETS)}")
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", args.name):
+        raise UsageError(f"--name is the stem of file names (letters, digits, _ . -), got {args.name!r}")
+    files = drawing_files(args.name)
     tasks = [resolve_task(t) for t in args.tasks]
     encoders = [resolve_encoder(e) for e in args.encoders]
     if len(set(args.seeds)) != len(args.seeds):
@@ -147,10 +161,10 @@ def _run(args: argparse.Namespace) -> int:
                 results[cell] = result
         if not results:
             return False
-        write_outputs(results, out, tasks, encoders, args.occlusions)
+        write_outputs(results, out, tasks, encoders, args.occlusions, args.name)
         if args.results:
-            publish_results(results, out, args.results, args.preset)
-        for target, name in ((args.figure, FIGURE), (args.table, TABLE_MD)):
+            publish_results(results, out, args.results, args.preset, args.name)
+        for target, name in ((args.figure, files["figure"]), (args.table, files["table_md"])):
             if target is not None:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes((out / name).read_bytes())
@@ -167,7 +181,7 @@ def _run(args: argparse.Namespace) -> int:
         failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
     if not refresh():
         raise UsageError(f"no run in {out} has evaluation results yet")
-    print((out / TABLE_MD).read_text())
+    print((out / files["table_md"]).read_text())
     if failed:
         print(f"{len(failed)} runs failed: {', '.join(c.name for c in failed)} (logs in {out}/logs/)",
               file=sys.stderr)
@@ -277,9 +291,9 @@ def _result(rows: list[dict], facts: dict) -> dict:
 
 
 # --- the committed results (--results) ---------------------------------------------------------------------------------
-def publish_results(results: dict, out: Path, results_dir: Path, preset: str) -> None:
-    """Write what the grid measured into ``results_dir``: <cell>.csv and <cell>.json per cell, the table, the
-    figure and manifest.json (the module docstring)."""
+def publish_results(results: dict, out: Path, results_dir: Path, preset: str, name: str = DEFAULT_NAME) -> None:
+    """Write what the grid measured into ``results_dir``: <cell>.csv and <cell>.json per cell, and the drawing
+    ``name``'s table, figure and manifest (the module docstring)."""
     from vt_robosuite.app.report import cpu_model, source_commit
 
     results_dir.mkdir(parents=True, exist_ok=True)
@@ -290,14 +304,15 @@ def publish_results(results: dict, out: Path, results_dir: Path, preset: str) ->
             writer.writerows(result["rows"])
         facts = {**result["facts"], "preset": result["facts"].get("preset") or preset}
         (results_dir / f"{cell.name}.json").write_text(json.dumps(facts, indent=2) + "\n")
-    for name in (FIGURE, TABLE_MD, TABLE_CSV):
-        (results_dir / name).write_bytes((out / name).read_bytes())
+    files = drawing_files(name)
+    for kind in ("figure", "table_md", "table_csv"):
+        (results_dir / files[kind]).write_bytes((out / files[kind]).read_bytes())
     import torch
 
     manifest = {"commit": source_commit(), "command": "vt-slac " + shlex.join(sys.argv[1:]),
                 "machine": f"{cpu_model()}, {os.cpu_count()} cores", "torch": torch.__version__,
                 "cells": sorted(cell.name for cell in results)}
-    (results_dir / RESULTS_MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    (results_dir / files["manifest"]).write_text(json.dumps(manifest, indent=2) + "\n")
 
 
 def read_committed(results_dir: Path, cells: list[Cell]) -> dict:
@@ -332,7 +347,7 @@ def condition_styles(encoders: list[str], occlusions: list[str]) -> dict:
 
 
 def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str],
-                  occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> None:
+                  occlusions: list[str] = (DEFAULT_OCCLUSION,), name: str = DEFAULT_NAME) -> None:
     from vt_robosuite.app.plots import plot_comparison
 
     conditions = [condition_label(e, o) for e in encoders for o in occlusions]
@@ -353,10 +368,11 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
         if r["seed_paper_steps_to_50pct"] is not None:
             references[r["task"]][condition_label(r["encoder"], r["occlusion"])] = [
                 (r[f"seed_paper_steps_to_{int(t * 100)}pct"], t) for t in THRESHOLDS]
-    plot_comparison(curves, out / FIGURE, random_levels=task_random_levels, references=references,
+    files = drawing_files(name)
+    plot_comparison(curves, out / files["figure"], random_levels=task_random_levels, references=references,
                     styles=condition_styles(encoders, occlusions))
-    with open(out / TABLE_CSV, "w", newline="") as handle:
+    with open(out / files["table_csv"], "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out / TABLE_MD).write_text(markdown_table(rows))
+    (out / files["table_md"]).write_text(markdown_table(rows))
