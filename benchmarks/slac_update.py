@@ -50,6 +50,7 @@ from vt_slac.synthetic import random_replay  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results_file import RESULTS_DIR as RESULTS, append_result, run_context  # noqa: E402,F401 (re-exported)
 
+
 def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:
     """Encoder forward FLOPs per frame (what acting and the actor-critic batch pay per frame)."""
     c = slac.config

@@ -50,6 +50,8 @@ def drawing_files(name: str) -> dict[str, str]:
     """The files one drawing of the grid writes into --out and --results."""
     return {"figure": f"{name}.png", "table_md": f"{name}.md", "table_csv": f"{name}.csv",
             "manifest": f"{name}.manifest.json"}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", nargs="+", default=["DoorOpen-v0"])
     parser.add_argument("--encoders", nargs="+", default=["fusion", "concat"])

@@ -51,6 +51,7 @@ SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original bench
 PHYSICS_TIMESTEP = 0.004  # s
 TASK_CAMERA = "vt_taskview"
 
+
 class VTManipulationEnv(ManipulationEnv):
     """Base of the visuo-tactile tasks (not a task itself). See the module docstring."""
 

@@ -28,6 +28,7 @@ def _close_all() -> None:
         except Exception:  # noqa: BLE001 - best effort at exit
             pass
 
+
 # Geom groups:
 #   0: collision geoms of the scene (not drawn), 1: visual geoms of the scene, occluders, markers,
 #   2: robot collision geoms, recoloured: the light robot drawn in observations,
