@@ -229,9 +229,10 @@ def test_comparison_styles_follow_the_registry_and_the_occlusion_level():
 
 
 def test_comparison_table_on_synthetic_curves():
-    """Steps to 50% / 80% per seed (mean ± std, how many reached), the pooled 95% interval and the paper's score."""
+    """Steps to 50% / 80% per seed (mean ± std, how many reached), the pooled 95% intervals of the last and the late
+    evaluations, and the paper's score."""
     from vt_robosuite.app.compare import Cell
-    from vt_robosuite.app.comparison_table import markdown_table, pooled_final_success, steps_to_over_seeds, table_rows
+    from vt_robosuite.app.comparison_table import markdown_table, pooled_success, steps_to_over_seeds, table_rows
     from vt_robosuite.app.stats import wilson_interval
 
     steps = np.array([1000, 2000, 3000, 4000])
@@ -240,18 +241,26 @@ def test_comparison_table_on_synthetic_curves():
     assert steps_to_over_seeds(0.5, curves) == {"mean": 2500.0, "std": 500.0, "reached": 2, "seeds": 3}
     assert steps_to_over_seeds(0.8, curves) == {"mean": 3000.0, "std": 0.0, "reached": 1, "seeds": 3}
     assert steps_to_over_seeds(0.95, curves)["reached"] == 0
-    rate, low, high = pooled_final_success([(0.9, 10), (0.7, 10), (0.4, 10)])
+    rate, low, high = pooled_success([(0.9, 10), (0.7, 10), (0.4, 10)])
     assert rate == 20 / 30 and (low, high) == wilson_interval(20, 30)
     randoms = (0.2, 0.1, None)  # the random policy's success per seed (None: not recorded)
-    results = {Cell("T", "fusion", seed): {"steps": s, "success": v, "final_episodes": 10, "wall_per_1k": 12.5,
+    results = {Cell("T", "fusion", seed): {"steps": s, "success": v, "episodes": np.full(4, 10), "wall_per_1k": 12.5,
                                            "params": 1_500_000, "finished": True, "random": randoms[seed]}
                for seed, (s, v) in enumerate(curves)}
     (row,) = table_rows(results, ["T"], ["fusion"])
     assert row["final_score"] == pytest.approx(25 * (0.9 + 0.7 + 0.4) / 3)
     assert row["random_success_rate"] == pytest.approx(0.15)
+    # late success: all four evaluations of each seed (fewer than five), 45 of 120 episodes
+    late_low, late_high = wilson_interval(45, 120)
+    assert row["late_success_pooled"] == pytest.approx(45 / 120)
     table = markdown_table([row])
     assert (f"| T | fusion | 3 (3) | 4,000 | 2,500 ± 500 (2/3) | 3,000 ± 0 (1/3) | - | 0.67 ± 0.21 | "
-            f"[{low:.2f}, {high:.2f}] | 0.15 | 16.7 | 12.5 | 1.50 M |") in table  # "-": the seed paper has no task T
+            f"[{low:.2f}, {high:.2f}] | 0.38 [{late_low:.2f}, {late_high:.2f}] | 0.15 | 16.7 | 12.5 | 1.50 M |"
+            ) in table  # "-": the seed paper has no task T
+    # only the last five evaluations count: two early successes of seven evaluations do not
+    long = {Cell("T", "fusion", 0): {**results[Cell("T", "fusion", 0)], "steps": np.arange(1, 8) * 1000.0,
+                                     "success": np.array([1.0, 1.0, 0, 0, 0, 0, 0.5]), "episodes": np.full(7, 10)}}
+    assert table_rows(long, ["T"], ["fusion"])[0]["late_success_pooled"] == pytest.approx(5 / 50)
     # seed 2's random level, measured on the same episodes by another encoder's run, fills the gap
     other = {Cell("T", "concat", 2): {**results[Cell("T", "fusion", 2)], "random": 0.3}}
     assert table_rows({**results, **other}, ["T"], ["fusion"])[0]["random_success_rate"] == pytest.approx(0.2)
@@ -352,8 +361,9 @@ def test_compare_occlusion_levels_are_cells_of_their_own(tmp_path, capsys):
     assert command[command.index("--out") + 1] == str(tmp_path / occluded.name)
     assert "occlusion=high" in command and "occlusion=none" not in train_command(plain, tmp_path, args, 1)
     steps = np.array([1000, 2000])
-    results = {cell: {"steps": steps, "success": np.array([0.2, success]), "final_episodes": 10, "wall_per_1k": 9.0,
-                      "params": 1_000_000, "finished": True} for cell, success in ((plain, 0.6), (occluded, 0.3))}
+    results = {cell: {"steps": steps, "success": np.array([0.2, success]), "episodes": np.full(2, 10),
+                      "wall_per_1k": 9.0, "params": 1_000_000, "finished": True}
+               for cell, success in ((plain, 0.6), (occluded, 0.3))}
     rows = table_rows(results, ["DoorOpen-v0"], ["fusion"], ["none", "high"])
     assert [(r["occlusion"], r["final_success_mean"]) for r in rows] == [("none", 0.6), ("high", 0.3)]
     table = markdown_table(rows)

@@ -286,13 +286,13 @@ def _result(rows: list[dict], facts: dict) -> dict:
     steps = np.array([float(r["env_steps"]) for r in rows])
     return {"rows": rows, "facts": facts, "steps": steps,
             "success": np.array([float(r["eval_success_rate"]) for r in rows]),
-            "final_episodes": int(float(rows[-1].get("eval_episodes") or 0)),
+            "episodes": np.array([int(float(r.get("eval_episodes") or 0)) for r in rows]),  # per evaluation
             "wall_per_1k": 1000 * float(rows[-1]["wall_time_s"]) / max(1.0, steps[-1]),
             "random": facts.get("random_success_rate"),
             "params": facts.get("parameters"), "finished": bool(facts.get("finished"))}
 
 
-# --- the committed results (--results) ---------------------------------------------------------------------------------
+# --- the committed results (--results) -------------------------------------------------------------------------------
 def publish_results(results: dict, out: Path, results_dir: Path, preset: str, name: str = DEFAULT_NAME) -> None:
     """Write what the grid measured into ``results_dir``: <cell>.csv and <cell>.json per cell, and the drawing
     ``name``'s table, figure and manifest (the module docstring)."""

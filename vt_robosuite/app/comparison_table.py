@@ -10,6 +10,9 @@ import numpy as np
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION
 
 THRESHOLDS = (0.5, 0.8)
+# "Late success" pools each seed's last five evaluations (50 episodes at the presets' 10): whether a success holds,
+# which the last evaluation alone answers with an interval of about ±0.3
+LATE_EVALUATIONS = 5
 # The seed paper's curves (its Figs. 4 and 5: seed 0, the original PyBullet benchmark): the env steps at which its
 # score first reaches 12.5 and 20 (50 % and 80 % success), read off the figures. Its "ours" is the model of its text
 # (our `fusion`) and of its published code (`fusion_seed`) alike; the input ablations have no row there.
@@ -47,17 +50,21 @@ def steps_to_over_seeds(threshold: float, curves: list[tuple[np.ndarray, np.ndar
             "reached": len(hits), "seeds": len(curves)}
 
 
-def pooled_final_success(finals: list[tuple[float, int]]) -> tuple[float, float, float]:
-    """Final success over all seeds' last evaluations pooled as one binomial sample: rate and 95% Wilson interval.
-    ``finals``: (success rate, episodes) per seed."""
+def pooled_success(evaluations: list[tuple[float, int]]) -> tuple[float, float, float]:
+    """Evaluations (success rate, episodes) pooled as one binomial sample: rate and 95% Wilson interval."""
     from vt_robosuite.app.stats import wilson_interval
 
-    successes = sum(round(rate * episodes) for rate, episodes in finals)
-    trials = sum(episodes for _, episodes in finals)
+    successes = sum(round(rate * episodes) for rate, episodes in evaluations)
+    trials = sum(episodes for _, episodes in evaluations)
     if trials == 0:
         return float("nan"), float("nan"), float("nan")
     low, high = wilson_interval(successes, trials)
     return successes / trials, low, high
+
+
+def _late(result: dict) -> list[tuple[float, int]]:
+    """A run's last evaluations: (success rate, episodes) of each."""
+    return list(zip(result["success"], result["episodes"]))[-LATE_EVALUATIONS:]
 
 
 def random_levels(results: dict) -> dict:
@@ -82,8 +89,8 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
         curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
         grid, _ = align_seeds(curves)
         finals = np.array([results[c]["success"][-1] for c in cells])
-        pooled, low, high = pooled_final_success([(results[c]["success"][-1], results[c]["final_episodes"])
-                                                  for c in cells])
+        pooled, low, high = pooled_success([(results[c]["success"][-1], results[c]["episodes"][-1]) for c in cells])
+        late, late_low, late_high = pooled_success([evaluation for c in cells for evaluation in _late(results[c])])
         row = {"task": task, "encoder": encoder, "occlusion": occlusion, "seeds": len(cells),
                "finished": sum(results[c]["finished"] for c in cells), "env_steps": int(grid[-1])}
         paper = seed_paper_steps(task, encoder, occlusion) or (None,) * len(THRESHOLDS)
@@ -95,6 +102,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
         randoms = [random[key] for key in ((task, occlusion, c.seed) for c in cells) if key in random]
         row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                    final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
+                   late_success_pooled=late, late_success_ci_low=late_low, late_success_ci_high=late_high,
                    random_success_rate=float(np.mean(randoms)) if randoms else None,
                    final_score=SCORE_PER_SUCCESS * float(finals.mean()),
                    wall_s_per_1k_steps=float(np.mean([results[c]["wall_per_1k"] for c in cells])),
@@ -113,14 +121,14 @@ def markdown_table(rows: list[dict]) -> str:
         paper = [row[f"seed_paper_steps_to_{int(t * 100)}pct"] for t in THRESHOLDS]
         return "-" if None in paper else " / ".join(f"~{steps / 1000:.1f}k" for steps in paper)
 
-    def interval(row):
-        low, high = row["final_success_ci_low"], row["final_success_ci_high"]
+    def interval(row, key="final"):
+        low, high = row[f"{key}_success_ci_low"], row[f"{key}_success_ci_high"]
         return "?" if np.isnan(low) else f"[{low:.2f}, {high:.2f}]"
 
     lines = ["| task | encoder | seeds (finished) | env steps | steps to 50% | steps to 80% | seed paper: 50% / 80% | "
-             "final success (mean ± std) | 95% interval | random policy | score (25 x success) | "
-             "wall-clock s / 1k env steps | parameters |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"final success (mean ± std) | 95% interval | late success (last {LATE_EVALUATIONS} evaluations) | "
+             "random policy | score (25 x success) | wall-clock s / 1k env steps | parameters |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         params = f"{r['parameters'] / 1e6:.2f} M" if r["parameters"] else "?"
         random_policy = "?" if r["random_success_rate"] is None else f"{r['random_success_rate']:.2f}"
@@ -128,11 +136,13 @@ def markdown_table(rows: list[dict]) -> str:
                      f"({r['finished']}) | {r['env_steps']:,} | "
                      f"{steps(r, 'steps_to_50pct')} | {steps(r, 'steps_to_80pct')} | {seed_paper(r)} | "
                      f"{r['final_success_mean']:.2f} ± {r['final_success_std']:.2f} | {interval(r)} | "
+                     f"{r['late_success_pooled']:.2f} {interval(r, 'late')} | "
                      f"{random_policy} | {r['final_score']:.1f} | {r['wall_s_per_1k_steps']:.1f} | {params} |")
     return "\n".join(lines) + (
         "\n\nSteps to X%: each seed's first evaluation at or above X% success (deterministic actor), mean ± std over "
         "the seeds that got there (how many of all seeds). The 95% interval (Wilson) pools every seed's last "
-        "evaluation episodes. Random policy: its success rate on the same evaluation episodes (uniform actions, "
+        "evaluation episodes. Late success: every seed's last evaluations pooled, with their 95% interval: whether a "
+        "success held. Random policy: its success rate on the same evaluation episodes (uniform actions, "
         "measured at the start of each run, mean over seeds; the episodes are the same for every encoder). Score: "
         "the seed paper's metric, 25 x the mean final success rate. Seed paper: the env steps at which its curve "
         "(Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and 80%, read off the "
