@@ -33,7 +33,7 @@ def test_compare_draws_the_grid_plot_and_table(tmp_path):
 
 
 @pytest.mark.slow
-def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_training(tmp_path):
+def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_training(tmp_path, capsys):
     results = tmp_path / "results"
     grid = ["compare", "--tasks", "ToyReach-v0", "--encoders", "concat", "--seeds", "0", "1", "--steps", "150",
             "--jobs", "2", "--threads", "1", *SETS, "--set", "video=false", "--results", str(results)]
@@ -53,6 +53,8 @@ def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_traini
     # --draw-only runs nothing, also for a cell that has not started
     assert main([*grid, "--out", str(tmp_path / "grid"), "--draw-only", "--seeds", "0", "1", "2"]) == 0
     assert not (tmp_path / "grid" / "ToyReach-v0-concat-s2").exists()
+    err = capsys.readouterr().err  # a row left out is named, not dropped silently
+    assert "1 of 3 runs have no evaluations" in err and err.rstrip().endswith("not drawn: ToyReach-v0-concat-s2")
     # a fresh clone: the committed files, no run folders. Nothing trains; the table comes back the same
     shutil.rmtree(tmp_path / "grid")
     (results / "comparison.md").unlink()

@@ -153,16 +153,16 @@ def _run(args: argparse.Namespace) -> int:
     else:
         print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
 
-    def refresh() -> bool:
-        """Redraw the figure and table from every run with results so far (after each finished run); False if
-        no run has results yet."""
+    def refresh() -> dict:
+        """Redraw the figure and table from every run with results so far (after each finished run); the results
+        drawn, empty if no run has any yet."""
         results = {**committed}
         for cell, result in collect(out, cells).items():  # a run folder's own, unless a committed one got further
             kept = committed.get(cell)
             if kept is None or result["finished"] or result["steps"][-1] >= kept["steps"][-1]:
                 results[cell] = result
         if not results:
-            return False
+            return results
         write_outputs(results, out, tasks, encoders, args.occlusions, args.name)
         if args.results:
             publish_results(results, out, args.results, args.preset, args.name)
@@ -170,7 +170,7 @@ def _run(args: argparse.Namespace) -> int:
             if target is not None:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes((out / name).read_bytes())
-        return True
+        return results
 
     if todo:  # what is there already, drawn before the cells still to run take their hours
         refresh()
@@ -181,9 +181,13 @@ def _run(args: argparse.Namespace) -> int:
                                  gpus_per_cell=1 if args.device.startswith("cuda") else 0, on_finished=refresh)
     else:
         failed = run_grid(todo, commands, out, args.jobs, on_finished=refresh)
-    if not refresh():
+    if not (drawn := refresh()):
         raise UsageError(f"no run in {out} has evaluation results yet")
     print((out / files["table_md"]).read_text())
+    if missing := [cell.name for cell in cells if cell not in drawn]:  # a row left out silently reads as "not asked"
+        where = f"{out}" + (f" or {args.results}" if args.results else "")
+        print(f"{len(missing)} of {len(cells)} runs have no evaluations in {where} and are not drawn: "
+              f"{', '.join(missing)}", file=sys.stderr)
     if failed:
         print(f"{len(failed)} runs failed: {', '.join(c.name for c in failed)} (logs in {out}/logs/)",
               file=sys.stderr)
