@@ -215,6 +215,23 @@ def test_run_curve_and_comparison_figures(tmp_path):
     assert len({(tmp_path / n).read_bytes() for n in ("c0.png", "c3.png", "c0_dotted.png")}) == 3
 
 
+def test_a_one_panel_comparison_legend_is_not_clipped(tmp_path):
+    """Four encoders, the seed paper's points and the random line below one panel: the saved image holds the whole
+    legend (matplotlib clips what runs past the figure's edge, so a clipped legend leaves ink in the edge columns)."""
+    from PIL import Image
+
+    from vt_robosuite.app.plots import plot_comparison
+
+    runs = [(np.array([100, 200, 300]), np.array([0.0, 0.6, 1.0]))]
+    encoders = ("fusion", "fusion_k1", "concat", "concat_history")
+    curves = {"DoorOpen-v0": {encoder: runs for encoder in encoders}}
+    plot_comparison(curves, tmp_path / "one.png", random_levels={"DoorOpen-v0": 0.2},
+                    references={"DoorOpen-v0": {"fusion": [(150, 0.5), (250, 0.8)]}})
+    pixels = np.asarray(Image.open(tmp_path / "one.png").convert("L"))
+    for edge in (pixels[:, :2], pixels[:, -2:], pixels[:2], pixels[-2:]):
+        assert edge.min() > 250, "something is drawn up to the image's edge: clipped"
+
+
 def test_comparison_styles_follow_the_registry_and_the_occlusion_level():
     """An encoder has one colour in every comparison figure, whatever it is drawn beside; occlusion changes the line."""
     from vt_robosuite.app.compare import condition_styles

@@ -89,7 +89,8 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
         ax.grid(alpha=0.3)
         # below the panel: inside it the legend would hide the late evaluations and the seed paper's points
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
-    fig.savefig(path, dpi=110)
+    # the canvas grows to hold the legends: below a single 5-inch panel four encoders' entries are wider than it
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
 
 
