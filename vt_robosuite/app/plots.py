@@ -58,6 +58,7 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
     (colour, line style); a curve without one takes the next unused colour and a solid line."""
     plt = _pyplot()
     tasks = list(curves)
+    legends = []
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
     styles = dict(styles or {})  # an encoder keeps its style in every panel
     for ax, task in zip(axes[0], tasks):
@@ -88,9 +89,12 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
             _score_axis(ax)
         ax.grid(alpha=0.3)
         # below the panel: inside it the legend would hide the late evaluations and the seed paper's points
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
-    # the canvas grows to hold the legends: below a single 5-inch panel four encoders' entries are wider than it
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)
+        legend = ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
+        # out of the layout, so that a legend wider than its panel does not squeeze the panel; the saved canvas
+        # grows to hold it instead
+        legend.set_in_layout(False)
+        legends.append(legend)
+    fig.savefig(path, dpi=110, bbox_inches="tight", bbox_extra_artists=legends, pad_inches=0.1)
     plt.close(fig)
 
 
