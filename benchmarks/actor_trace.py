@@ -16,12 +16,10 @@ from __future__ import annotations
 
 import vt_robosuite  # noqa: F401, I001 - first: sets MUJOCO_GL before MuJoCo loads
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
-from results_file import write_result
+from results_file import report, run_dir_parser
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.rollout import SlacActor
@@ -70,18 +68,12 @@ def trace(run_dir: Path, episodes: int, every: int) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--episodes", type=int, default=4)
+    parser = run_dir_parser(__doc__, episodes=4, name="actor_trace")
     parser.add_argument("--every", type=int, default=10, help="print every N-th step (and the last)")
-    parser.add_argument("--name", default="actor_trace", help="results/<name>.json")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.every < 1:
         parser.error("--episodes and --every must be >= 1")
-    figures = {"run": args.run_dir.name, "episodes": trace(args.run_dir, args.episodes, args.every)}
-    write_result(args.name, figures)
-    print(json.dumps(figures))
-    return 0
+    return report(args.name, {"run": args.run_dir.name, "episodes": trace(args.run_dir, args.episodes, args.every)})
 
 
 if __name__ == "__main__":

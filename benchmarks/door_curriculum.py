@@ -22,10 +22,9 @@ from __future__ import annotations
 import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
 
 import argparse
-import json
 
 import numpy as np
-from results_file import write_result
+from results_file import report
 from tqdm import tqdm
 
 BACK_AWAY = np.array([-1.0, -1.0, 0.0], dtype=np.float32)
@@ -66,8 +65,7 @@ def main() -> None:
         print(f"{start:10s} random: success {r['success']:.2f}, return {r['return_mean']:.1f}, pushed shut "
               f"{r['pushed_shut']:.2f} | back away: success {b['success']:.2f}, return {b['return_mean']:.1f}",
               flush=True)
-    write_result("door_curriculum", out)
-    print(json.dumps(out))
+    report("door_curriculum", out)
 
 
 if __name__ == "__main__":

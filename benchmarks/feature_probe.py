@@ -17,13 +17,11 @@ from __future__ import annotations
 
 import vt_robosuite  # noqa: F401, I001 - first: sets MUJOCO_GL before MuJoCo loads
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
-from results_file import write_result
+from results_file import report, run_dir_parser
 from tqdm import tqdm
 
 from vt_slac import constants as C
@@ -82,11 +80,8 @@ def probe(features: np.ndarray, positions: np.ndarray, train: np.ndarray) -> dic
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--episodes", type=int, default=40)
+    parser = run_dir_parser(__doc__, episodes=40, name="feature_probe")
     parser.add_argument("--steps", type=int, default=100, help="random steps per episode (fewer if it ends)")
-    parser.add_argument("--name", default="feature_probe", help="results/<name>.json")
     args = parser.parse_args(argv)
     if args.episodes < 4 or args.steps < 1:
         parser.error("--episodes must be >= 4 (train and test episodes) and --steps >= 1")
@@ -96,9 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     figures = {"run": args.run_dir.name, "frames": len(positions), "test_frames": int((~train).sum()),
                "position_std_cm_xyz": [round(float(v), 2) for v in test_std],
                **{name: probe(f, positions, train) for name, f in features.items()}}
-    write_result(args.name, figures)
-    print(json.dumps(figures))
-    return 0
+    return report(args.name, figures)
 
 
 if __name__ == "__main__":

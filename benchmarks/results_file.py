@@ -7,6 +7,7 @@ runs). Both carry the commit, the machine (CPU model and cores), the library ver
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -55,6 +56,24 @@ def write_result(name: str, figures: dict) -> Path:
     record = {"figures": figures, **environment(), "load_average": round(os.getloadavg()[0], 2)}
     path.write_text(json.dumps(record, indent=2) + "\n")
     return path
+
+
+def report(name: str, figures: dict) -> int:
+    """Write ``results/<name>.json`` and print ``figures`` as the last line (one JSON object, for a pipe); returns
+    the exit status 0."""
+    write_result(name, figures)
+    print(json.dumps(figures))
+    return 0
+
+
+def run_dir_parser(doc: str, episodes: int, name: str) -> argparse.ArgumentParser:
+    """The arguments of a script that studies one trained run: the run folder, how many episodes to play and the
+    results name (``results/<name>.json``); the script adds its own."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dir", type=Path, help="a run folder (its latest checkpoint is loaded)")
+    parser.add_argument("--episodes", type=int, default=episodes)
+    parser.add_argument("--name", default=name, help="results/<name>.json")
+    return parser
 
 
 def append_figures(name: str, figures: dict) -> Path:

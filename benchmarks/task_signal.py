@@ -21,10 +21,9 @@ from __future__ import annotations
 import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
 
 import argparse
-import json
 
 import numpy as np
-from results_file import write_result
+from results_file import report
 from tqdm import tqdm
 
 from vt_robosuite.envs.experts import make_expert
@@ -106,8 +105,7 @@ def main() -> None:
         out[task_id] = row
         print(f"{task_id:18s} contact {row['contact']:.2f}  half {row['half']:.2f}  random success "
               f"{row['random_success']:.2f}  expert {row['expert_success']:.2f}", flush=True)
-    write_result("task_signal", out)
-    print(json.dumps(out))
+    report("task_signal", out)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import test_learning_toy as toy  # noqa: E402
 import test_learning_toy_demos as toy_demos  # noqa: E402
-from results_file import write_result  # noqa: E402
+from results_file import report  # noqa: E402
 
 
 def run_seed(seed: int) -> dict:
@@ -64,9 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"runs": runs, "asserted_margin": asserted, "margin_mean": round(statistics.mean(margins), 2),
                "margin_std": round(statistics.stdev(margins), 2) if len(margins) > 1 else 0.0,
                "margin_min": min(margins)}
-    write_result(name, summary)
-    print(json.dumps(summary))
-    return 0
+    return report(name, summary)
 
 
 if __name__ == "__main__":
