@@ -14,13 +14,15 @@ start and the last step's info; also written to results/<name>.json (with the co
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: F401, I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # noqa: F401 - first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 from pathlib import Path
 
 import numpy as np
-from results_file import report, run_dir_parser
 
+from results_file import report, run_dir_parser
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.rollout import SlacActor
 from vt_robosuite.app.run_config import read_run_config

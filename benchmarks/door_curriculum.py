@@ -19,13 +19,16 @@ Last line: one JSON object; also written to results/door_curriculum.json (with t
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import argparse
 
 import numpy as np
-from results_file import report
 from tqdm import tqdm
+
+from results_file import report
 
 BACK_AWAY = np.array([-1.0, -1.0, 0.0], dtype=np.float32)
 PUSHED_SHUT = 0.1  # rad

@@ -17,16 +17,19 @@ Last line: one JSON object with the figures and the ratios; also appended as a l
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import argparse
 import json
-import statistics
 import os
+import statistics
 import time
 
 import gymnasium as gym
 import numpy as np
+
 from results_file import append_figures
 
 # The original PyBullet MiniTouch benchmark (as modified for the Visuo-Tactile Transformer), measured on this

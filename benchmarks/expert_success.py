@@ -9,7 +9,9 @@ Prints one line per task and, last, one JSON object {task: rate}.
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import argparse
 import json

@@ -15,21 +15,22 @@ Last line: one JSON object; also written to results/<name>.json (with the commit
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: F401, I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # noqa: F401 - first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 from pathlib import Path
 
 import numpy as np
 import torch
-from results_file import report, run_dir_parser
 from tqdm import tqdm
 
-from vt_slac import constants as C
-from vt_slac.algorithm import SLAC
-
+from results_file import report, run_dir_parser
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.run_config import read_run_config
 from vt_robosuite.app.tasks import make_env
+from vt_slac import constants as C
+from vt_slac.algorithm import SLAC
 
 PROBE_SEED = 900_000  # episodes of their own: training and evaluation seeds are far below
 TRAIN_FRACTION = 0.7

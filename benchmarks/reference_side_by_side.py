@@ -38,7 +38,16 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from slac_update import (  # noqa: E402
-    RESULTS, append_result, faults_mib, minor_faults, build, parse_overrides, run_context, split_run_options, warm_up)
+    RESULTS,
+    append_result,
+    build,
+    faults_mib,
+    minor_faults,
+    parse_overrides,
+    run_context,
+    split_run_options,
+    warm_up,
+)
 from vt_slac import SlacConfig  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402

@@ -13,7 +13,9 @@ trains that task on, enlarged 3x.
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import argparse
 import pathlib

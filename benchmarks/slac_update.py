@@ -42,9 +42,9 @@ from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
-from vt_slac.precision import computes_bf16_natively  # noqa: E402
 from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
 from vt_slac.encoders.base import run_convs_in_nchw  # noqa: E402
+from vt_slac.precision import computes_bf16_natively  # noqa: E402
 from vt_slac.synthetic import random_replay  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -18,14 +18,16 @@ commit, machine, library versions and command).
 
 from __future__ import annotations
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import argparse
 
 import numpy as np
-from results_file import report
 from tqdm import tqdm
 
+from results_file import report
 from vt_robosuite.envs.experts import make_expert
 
 CURRICULUM_TASKS = {"DoorOpen-v0"}

@@ -38,8 +38,16 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, unquote, urlsplit
 
 import yaml
-from hub_state import (DEFAULT_GITATTRIBUTES, LFS_SIZE_THRESHOLD, ApiError, Commit, HubState, Repo, lfs_patterns,
-                       lfs_pointer)
+from hub_state import (
+    DEFAULT_GITATTRIBUTES,
+    LFS_SIZE_THRESHOLD,
+    ApiError,
+    Commit,
+    HubState,
+    Repo,
+    lfs_patterns,
+    lfs_pointer,
+)
 
 MAX_BODY_BYTES = 512 * 1024 * 1024  # refuse anything larger: a test has gone wrong
 SOCKET_TIMEOUT_S = 30  # a stuck client cannot hold a handler thread forever

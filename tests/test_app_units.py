@@ -11,8 +11,7 @@ import torch
 
 from vt_robosuite.app import checkpoint as ckpt
 from vt_robosuite.app.cli import main
-from vt_robosuite.app.run_config import (build_run_config, check_resume_flags, read_run_config,
-                                         write_run_config)
+from vt_robosuite.app.run_config import build_run_config, check_resume_flags, read_run_config, write_run_config
 from vt_robosuite.app.stats import wilson_interval
 from vt_robosuite.app.tasks import UsageError
 

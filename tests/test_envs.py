@@ -1,7 +1,9 @@
 """The four robosuite tasks through their gymnasium ids: spaces, determinism, F/T, occluders, bad input, vector envs
 (per-task behaviour: test_envs_tasks.py)."""
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import gymnasium as gym
 import numpy as np

@@ -1,6 +1,8 @@
 """Each scripted expert solves its task (CI runs a few seeded episodes; benchmarks/expert_success.py runs 50)."""
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import os
 

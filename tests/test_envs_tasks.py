@@ -1,7 +1,9 @@
 """Per-task behaviour: DoorOpen's curriculum, the peg held in hand and its reward's shape, the 6 cm action inside
 each task's workspace box, and the compiled OSC against robosuite's."""
 
-import vt_robosuite  # noqa: I001 - first: sets MUJOCO_GL before MuJoCo loads
+import vt_robosuite  # first: sets MUJOCO_GL before MuJoCo loads
+
+# isort: split
 
 import numpy as np
 import pytest

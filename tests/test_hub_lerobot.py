@@ -40,6 +40,7 @@ def test_vt_slac_policy_from_the_hub_loads_and_acts(loopback_hub, tmp_path, monk
     from huggingface_hub import ModelCard, constants
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.processor import PolicyProcessorPipeline
+
     from lerobot_policy_vt_slac import VTSlacPolicy
 
     saved = small_policy()
@@ -72,6 +73,7 @@ def test_lerobot_trains_push_to_hub_uploads_our_card(loopback_hub, tmp_path):  #
     from huggingface_hub import ModelCard
     from lerobot.configs.default import DatasetConfig
     from lerobot.configs.train import TrainPipelineConfig
+
     from lerobot_env_vt_robosuite import VTRobosuiteEnv
 
     policy = small_policy()
@@ -126,6 +128,7 @@ def test_record_from_a_hub_policy_and_push_the_rollouts(loopback_hub, tmp_path):
     """`vt-slac record --policy USER/NAME --push-to-hub`: the policy comes from the Hub, the dataset goes back."""
     from huggingface_hub import DatasetCard
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     from lerobot_policy_vt_slac import VTSlacPolicy
 
     config = small_policy().config

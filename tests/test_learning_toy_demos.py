@@ -12,8 +12,8 @@ results/toy_demos_margin.json), so the asserted MARGIN of 10 lies far below ever
 import numpy as np
 import pytest
 import torch
-
 from test_learning_toy import HISTORY, SIZE, evaluate, make_env, toy_config
+
 from vt_slac import SLAC, SequenceReplay
 
 DEMO_EPISODES, PRETRAIN_UPDATES, UPDATES = 40, 300, 1200

@@ -9,15 +9,15 @@ import draccus
 import numpy as np
 import pytest
 import torch
-
-import lerobot_env_vt_robosuite  # noqa: F401  (what LeRobot's plugin loader imports: registers the env type)
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
+
+import lerobot_env_vt_robosuite  # noqa: F401  (what LeRobot's plugin loader imports: registers the env type)
 from lerobot_policy_vt_slac import VTSlacConfig, VTSlacPolicy
-from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, VTRobosuiteEnv, policy_features_for
 from vt_robosuite.envs.registration import CONTROL_FREQ, TASKS, task_description
+from vt_robosuite.lerobot_env import IMAGE_KEY, STATE_NAMES, VTRobosuiteEnv, policy_features_for
 
 TINY_SLAC = dict(seq_len=2, feature_dim=16, z1_dim=4, z2_dim=8, latent_hidden_dim=16, decoder_channels=(8, 8),
                  conv_channels=(4, 4, 4, 4), image_feature_dim=16, lstm_hidden_dim=4, tactile_feature_dim=4,

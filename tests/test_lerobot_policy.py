@@ -6,10 +6,10 @@ import json
 
 import pytest
 import torch
-
-import lerobot_policy_vt_slac  # noqa: F401  (registers vt_slac, as LeRobot's plugin loader does)
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+import lerobot_policy_vt_slac  # noqa: F401  (registers vt_slac, as LeRobot's plugin loader does)
 from lerobot_policy_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, VTSlacConfig, VTSlacPolicy
 from vt_slac import constants as C
 from vt_slac.config import SlacConfig

@@ -52,12 +52,11 @@ def test_a_new_task_is_one_registry_row(new_task):
 
 
 def test_a_new_encoder_is_one_registry_row(monkeypatch):
+    from vt_robosuite.app.tasks import resolve_encoder
     from vt_slac import SLAC
     from vt_slac.encoders import REGISTRY
     from vt_slac.encoders.concat import ConcatEncoder
     from vt_slac.synthetic import random_replay, tiny_config
-
-    from vt_robosuite.app.tasks import resolve_encoder
 
     class CopyOfConcat(ConcatEncoder):
         pass

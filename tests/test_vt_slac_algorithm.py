@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from vt_slac import SLAC, ENCODERS, ObservationHistory, validate_batch
-from vt_slac import constants as C
+from vt_slac import ENCODERS, SLAC, ObservationHistory, constants as C, validate_batch
 from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5

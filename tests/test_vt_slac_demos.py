@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from vt_slac import SLAC
-from vt_slac import constants as C
+from vt_slac import SLAC, constants as C
 from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from vt_slac import SequenceReplay
-from vt_slac import constants as C
+from vt_slac import SequenceReplay, constants as C
 from vt_slac.replay import available_memory_bytes
 
 A, K, S, SIZE = 2, 3, 4, 8

@@ -29,13 +29,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from vt_slac import ENCODERS, SLAC
-from vt_slac import constants as C
+from vt_slac import ENCODERS, SLAC, constants as C
 from vt_slac.algorithm import windows
-from vt_slac.precision import computes_bf16_natively
 from vt_slac.encoders import vtt
 from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.encoders.vtt import explicit_attention
+from vt_slac.precision import computes_bf16_natively
 from vt_slac.synthetic import random_batch, random_replay, tiny_config
 
 A, K = 2, 5

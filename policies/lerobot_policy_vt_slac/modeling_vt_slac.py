@@ -17,12 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import Tensor
-
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, REWARD
 from lerobot.utils.device_utils import resolve_safetensors_device
 from safetensors.torch import load_file
+from torch import Tensor
 
 from lerobot_policy_vt_slac.configuration_vt_slac import OBS_WRENCH, OBS_WRENCH_HISTORY, TERMINATED, VTSlacConfig
 from vt_slac import constants as C

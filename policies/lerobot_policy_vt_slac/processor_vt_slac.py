@@ -10,7 +10,6 @@ lerobot-eval's overrides (`device_processor`, `normalizer_processor`, `rename_ob
 from typing import Any
 
 import torch
-
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
 
 from lerobot_policy_vt_slac.configuration_vt_slac import VTSlacConfig

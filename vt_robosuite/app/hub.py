@@ -21,8 +21,13 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from vt_robosuite.app.card_facts import (CURVE_IMAGE_IN_REPO, RUN_FILE, ModelCardFacts, collect_model_card_facts,
-                                        read_json_object)
+from vt_robosuite.app.card_facts import (
+    CURVE_IMAGE_IN_REPO,
+    RUN_FILE,
+    ModelCardFacts,
+    collect_model_card_facts,
+    read_json_object,
+)
 from vt_robosuite.app.cards import DEFAULT_LICENSE, NOT_REPORTED, render_dataset_card, render_model_card
 from vt_robosuite.app.dataset_info import read_dataset_info
 from vt_robosuite.app.repo_ids import is_hub_repo_id

@@ -13,10 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app import checkpoint as ckpt
-from vt_robosuite.app import rollout
+from vt_robosuite.app import checkpoint as ckpt, report, rollout
 from vt_robosuite.app.demos import load_demos, parse_demos, restore_demo_replay
-from vt_robosuite.app import report
 from vt_robosuite.app.metrics import RunLogger
 from vt_robosuite.app.progress import Progress
 from vt_robosuite.app.run_config import RunConfig

@@ -39,11 +39,11 @@ from robosuite.models.tasks import ManipulationTask
 from vt_robosuite.envs.controller import ACTION_STEP, FastOSC, osc_position_config, place_hand_at
 from vt_robosuite.envs.objects import disable_robot_self_collision, robot_geom_ids
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, Occluders, add_occluders, check_occlusion
-from vt_robosuite.envs.rendering import TaskCameras, cull_offview_scenery, lookat_quat, show_light_robot
-from vt_robosuite.envs.wrench import WristSensor
 
 # the one home of the control rate and of K, which the registry's shapes read without importing robosuite
 from vt_robosuite.envs.registration import CONTROL_FREQ, WRENCH_SAMPLES
+from vt_robosuite.envs.rendering import TaskCameras, cull_offview_scenery, lookat_quat, show_light_robot
+from vt_robosuite.envs.wrench import WristSensor
 
 CONTACT_FORCE_THRESHOLD = 15.0  # N
 SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original benchmark's scale)
