@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.every < 1:
         parser.error("--episodes and --every must be >= 1")
-    return report(args.name, {"run": args.run_dir.name, "episodes": trace(args.run_dir, args.episodes, args.every)})
+    report(args.name, {"run": args.run_dir.name, "episodes": trace(args.run_dir, args.episodes, args.every)})
+    return 0
 
 
 if __name__ == "__main__":

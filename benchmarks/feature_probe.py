@@ -92,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     figures = {"run": args.run_dir.name, "frames": len(positions), "test_frames": int((~train).sum()),
                "position_std_cm_xyz": [round(float(v), 2) for v in test_std],
                **{name: probe(f, positions, train) for name, f in features.items()}}
-    return report(args.name, figures)
+    report(args.name, figures)
+    return 0
 
 
 if __name__ == "__main__":

@@ -58,12 +58,10 @@ def write_result(name: str, figures: dict) -> Path:
     return path
 
 
-def report(name: str, figures: dict) -> int:
-    """Write ``results/<name>.json`` and print ``figures`` as the last line (one JSON object, for a pipe); returns
-    the exit status 0."""
+def report(name: str, figures: dict) -> None:
+    """Write ``results/<name>.json`` and print ``figures`` as the last line (one JSON object, for a pipe)."""
     write_result(name, figures)
     print(json.dumps(figures))
-    return 0
 
 
 def run_dir_parser(doc: str, episodes: int, name: str) -> argparse.ArgumentParser:

@@ -65,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"runs": runs, "asserted_margin": asserted, "margin_mean": round(statistics.mean(margins), 2),
                "margin_std": round(statistics.stdev(margins), 2) if len(margins) > 1 else 0.0,
                "margin_min": min(margins)}
-    return report(name, summary)
+    report(name, summary)
+    return 0
 
 
 if __name__ == "__main__":
