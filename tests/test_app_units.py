@@ -282,6 +282,11 @@ def test_comparison_table_on_synthetic_curves():
     assert table_rows({**results, **other}, ["T"], ["fusion"])[0]["random_success_rate"] == pytest.approx(0.2)
     assert table_rows({**results, **{Cell("T", "concat", 2, "high"): other[Cell("T", "concat", 2)]}}, ["T"],
                       ["fusion"])[0]["random_success_rate"] == pytest.approx(0.15)  # other episodes: not taken
+    # a run's own level stands where another machine measured another one on the same episodes; two others average
+    elsewhere = {Cell("T", encoder, seed): {**results[Cell("T", "fusion", 0)], "random": rate}
+                 for encoder, seed, rate in (("concat", 0, 0.5), ("concat", 2, 0.3), ("poe", 2, 0.5))}
+    assert table_rows({**results, **elsewhere}, ["T"], ["fusion"])[0]["random_success_rate"] == pytest.approx(
+        (0.2 + 0.1 + 0.4) / 3)
     door = {Cell("DoorOpen-v0", encoder, 0): results[Cell("T", "fusion", 0)] for encoder in ("fusion_seed", "concat")}
     seed_model, concat = table_rows(door, ["DoorOpen-v0"], ["fusion_seed", "concat"])
     assert (seed_model["seed_paper_steps_to_50pct"], seed_model["seed_paper_steps_to_80pct"]) == (24_500, 30_400)

@@ -68,9 +68,14 @@ def _late(result: dict) -> list[tuple[float, int]]:
 
 
 def random_levels(results: dict) -> dict:
-    """The random policy's success rate per (task, occlusion level, seed) from the runs that measured it: its
-    episodes depend on those three (and the preset, one per grid), not on the encoder."""
-    return {(c.task, c.occlusion, c.seed): r["random"] for c, r in results.items() if r.get("random") is not None}
+    """The random policy's success rate per (task, occlusion level, seed), the mean over the runs that measured it:
+    its episodes depend on those three (and the preset, one per grid), not on the encoder, but its physics on the
+    CPU, so runs on different machines can measure different levels."""
+    measured = {}
+    for cell, result in results.items():
+        if result.get("random") is not None:
+            measured.setdefault((cell.task, cell.occlusion, cell.seed), []).append(result["random"])
+    return {key: float(np.mean(rates)) for key, rates in measured.items()}
 
 
 def table_rows(results: dict, tasks: list[str], encoders: list[str],
@@ -80,7 +85,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
     from vt_robosuite.app.plots import align_seeds
     from vt_robosuite.app.rollout import SCORE_PER_SUCCESS
 
-    random = random_levels(results)  # a run that did not record its level takes another's on the same episodes
+    random = random_levels(results)  # a run that did not record its level takes the others' on the same episodes
     rows = []
     for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
         cells = [c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)]
@@ -99,7 +104,9 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
             key = f"steps_to_{int(threshold * 100)}pct"
             row.update({f"{key}_mean": hit["mean"], f"{key}_std": hit["std"], f"{key}_reached": hit["reached"],
                         f"seed_paper_{key}": paper_steps})
-        randoms = [random[key] for key in ((task, occlusion, c.seed) for c in cells) if key in random]
+        randoms = [results[c]["random"] if results[c].get("random") is not None  # its own level first
+                   else random.get((task, occlusion, c.seed)) for c in cells]
+        randoms = [rate for rate in randoms if rate is not None]
         row.update(final_success_mean=float(finals.mean()), final_success_std=float(finals.std()),
                    final_success_pooled=pooled, final_success_ci_low=low, final_success_ci_high=high,
                    late_success_pooled=late, late_success_ci_low=late_low, late_success_ci_high=late_high,
