@@ -25,6 +25,20 @@ def test_wilson_interval_known_values():
         wilson_interval(3, 2)
 
 
+def test_cpu_model_names_the_bf16_instructions_and_the_generation(tmp_path):
+    from vt_robosuite.app.report import cpu_model
+
+    def cpuinfo(flags: str, generation: str = "cpu family\t: 26\nmodel\t\t: 2\n") -> str:
+        path = tmp_path / "cpuinfo"
+        path.write_text(f"processor\t: 0\n{generation}model name\t: AMD EPYC\nflags\t\t: {flags}\n")
+        return str(path)
+
+    assert cpu_model(cpuinfo("fpu avx2 avx512f avx512_bf16")) == "AMD EPYC (AVX-512 BF16, family 26 model 2)"
+    assert cpu_model(cpuinfo("fpu avx2 avx512f", "cpu family\t: 25\nmodel\t\t: 17\n")) == (
+        "AMD EPYC (AVX-512, no BF16, family 25 model 17)")
+    assert cpu_model(cpuinfo("fpu sse2", "")) == "AMD EPYC"
+
+
 @pytest.mark.parametrize("flag, value, listed", [
     ("--task", "Nope-v0", "DoorOpen-v0"), ("--encoder", "resnet", "concat"), ("--preset", "huge", "cpu-quick")])
 def test_unknown_names_list_the_valid_ones(flag, value, listed, capsys, tmp_path):

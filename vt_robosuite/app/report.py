@@ -61,20 +61,25 @@ def source_commit() -> str:
     return head + ("-dirty" if dirty else "")
 
 
-def cpu_model() -> str:
-    """The CPU model as /proc/cpuinfo names it, with the widest vector instructions it has for bfloat16 (the
-    figures depend on both: one model name covers Xeons with AMX and Xeons with plain AVX-512, whose bf16 matmuls
-    differ many-fold), else what platform knows."""
+def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU model as /proc/cpuinfo names it, with the widest vector instructions it has for bfloat16 and its
+    family and model numbers (the figures depend on all three: one model name covers Xeons with AMX and Xeons with
+    plain AVX-512, whose bf16 matmuls differ many-fold, and one "AMD EPYC (AVX-512 BF16)" covered machines whose
+    physics differed on the same seed), else what platform knows."""
     try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            lines = cpuinfo.readlines()
+        with open(cpuinfo) as handle:
+            lines = handle.readlines()
         name = next(line.split(":", 1)[1].strip() for line in lines if line.startswith("model name"))
-        flags = set(next((line.split(":", 1)[1].split() for line in lines if line.startswith("flags")), []))
     except (OSError, StopIteration):
         return platform.processor() or platform.machine()
+    fields = {key.strip(): value.strip() for key, _, value in (line.partition(":") for line in lines) if key.strip()}
+    flags = set(fields.get("flags", "").split())
     isa = next((label for flag, label in (("amx_tile", "AMX"), ("avx512_bf16", "AVX-512 BF16"),
                                          ("avx512f", "AVX-512, no BF16"), ("avx2", "AVX2")) if flag in flags), None)
-    return f"{name} ({isa})" if isa else name
+    generation = (f"family {fields['cpu family']} model {fields['model']}"
+                  if "cpu family" in fields and "model" in fields else None)
+    details = ", ".join(part for part in (isa, generation) if part)
+    return f"{name} ({details})" if details else name
 
 
 def hardware(device: str) -> str:
