@@ -69,8 +69,8 @@ def _late(result: dict) -> list[tuple[float, int]]:
 
 def random_levels(results: dict) -> dict:
     """The random policy's success rate per (task, occlusion level, seed), the mean over the runs that measured it:
-    its episodes depend on those three (and the preset, one per grid), not on the encoder, but its physics on the
-    CPU, so runs on different machines can measure different levels."""
+    its episodes depend on those three (and the preset, one per grid), not on the encoder; their physics depends on
+    the CPU, so runs on different machines can measure different levels."""
     measured = {}
     for cell, result in results.items():
         if result.get("random") is not None:
