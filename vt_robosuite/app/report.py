@@ -68,12 +68,12 @@ def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     physics differed on the same seed), else what platform knows."""
     try:
         with open(cpuinfo) as handle:
-            lines = handle.readlines()
-        name = next(line.split(":", 1)[1].strip() for line in lines if line.startswith("model name"))
-    except (OSError, StopIteration):
+            fields = {key.strip(): value.strip() for key, _, value in (line.partition(":") for line in handle)}
+    except OSError:
+        fields = {}
+    if "model name" not in fields:
         return platform.processor() or platform.machine()
-    fields = {key.strip(): value.strip() for key, _, value in (line.partition(":") for line in lines) if key.strip()}
-    flags = set(fields.get("flags", "").split())
+    name, flags = fields["model name"], set(fields.get("flags", "").split())
     isa = next((label for flag, label in (("amx_tile", "AMX"), ("avx512_bf16", "AVX-512 BF16"),
                                          ("avx512f", "AVX-512, no BF16"), ("avx2", "AVX2")) if flag in flags), None)
     generation = (f"family {fields['cpu family']} model {fields['model']}"
