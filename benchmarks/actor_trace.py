@@ -43,7 +43,7 @@ def trace(run_dir: Path, episodes: int, every: int) -> list[dict]:
     summaries = []
     try:
         for i in range(episodes):
-            obs, info = env.reset(seed=eval_seed(config) + i)
+            obs, info = env.reset(seed=eval_seed(config.seed) + i)
             history = actor.new_history()
             history.reset(obs)
             start, actions = hand.eef_pos.copy(), []
@@ -59,7 +59,7 @@ def trace(run_dir: Path, episodes: int, every: int) -> list[dict]:
                           f"hand - start [cm] {np.array2string(moved, precision=1, sign='+')}  {_scalars(info)}")
                 if done:
                     break
-            summaries.append({"seed": eval_seed(config) + i, "steps": t + 1,
+            summaries.append({"seed": eval_seed(config.seed) + i, "steps": t + 1,
                               "success": bool(info.get("is_success", False)),
                               "mean_action": [round(float(a), 2) for a in np.mean(actions, axis=0)],
                               "hand_moved_cm": [round(float(d), 1) for d in (hand.eef_pos - start) * 100],

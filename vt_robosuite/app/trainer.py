@@ -22,9 +22,14 @@ from vt_robosuite.app.run_state import STATE_VERSION, Counters, capture_rng, che
 from vt_robosuite.app.tasks import make_env
 
 
-def eval_seed(config: RunConfig) -> int:
+def eval_seed(run_seed: int) -> int:
     """Evaluation episodes reuse the same seeds every time (and for the random baseline), so points compare."""
-    return 1_000_000 + 10_000 * config.seed
+    return 1_000_000 + 10_000 * run_seed
+
+
+def baseline_action_seed(run_seed: int) -> int:
+    """The random baseline's actions come from a generator of their own, apart from the run's warm-up actions."""
+    return run_seed + 7
 
 
 class Trainer:
@@ -195,8 +200,8 @@ class Trainer:
 
     def _measure_baseline(self) -> None:
         self._progress.phase("random baseline")
-        summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config),
-                                          action_seed=self.config.seed + 7)
+        summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config.seed),
+                                          action_seed=baseline_action_seed(self.config.seed))
         self.baseline = summary.as_dict()
         (self.run_dir / report.BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
         self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
@@ -321,7 +326,7 @@ class Trainer:
         c = self.counters
         self._progress.phase("evaluating")
         started = time.monotonic()
-        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config))
+        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config.seed))
         self._last_eval_seconds = time.monotonic() - started
         c.evaluations += 1
         self._sync_wall_time()
@@ -368,7 +373,7 @@ class Trainer:
 
     def _record_video(self) -> Path | None:
         self._progress.phase("recording video")
-        return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config),
+        return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config.seed),
                                             self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size,
                                             occlusion=self.schedule.occlusion)[1]
 
