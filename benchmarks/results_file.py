@@ -74,11 +74,12 @@ def run_dir_parser(doc: str, episodes: int, name: str) -> argparse.ArgumentParse
     return parser
 
 
-def append_figures(name: str, figures: dict) -> Path:
-    """Append ``{"figures": ..., **environment(), load average}`` as one line of ``results/<name>.jsonl`` (a history:
-    each run's figures stay beside the earlier ones, on whatever machine they were measured); returns the path."""
-    RESULTS_DIR.mkdir(exist_ok=True)
-    path = RESULTS_DIR / f"{name}.jsonl"
+def append_figures(name: str, figures: dict, path: Path | None = None) -> Path:
+    """Append ``{"figures": ..., **environment(), load average}`` as one line of ``path`` (default
+    ``results/<name>.jsonl``; a history: each run's figures stay beside the earlier ones, on whatever machine they
+    were measured); returns the path."""
+    path = path or RESULTS_DIR / f"{name}.jsonl"
+    path.parent.mkdir(parents=True, exist_ok=True)
     record = {"figures": figures, **environment(), "load_average": round(os.getloadavg()[0], 2)}
     with path.open("a") as f:
         f.write(json.dumps(record) + "\n")

@@ -54,6 +54,26 @@ def test_run_folder_layout(short_run):
     assert list((short_run / "tb").iterdir())
 
 
+def test_random_baseline_benchmark_plays_the_episodes_a_run_measures(short_run, tmp_path):
+    """benchmarks/random_baseline.py records a preset's random level per machine: its first episodes are the ones the
+    run's baseline played (same evaluation seeds, same action generator; the tiny run plays 2 of cpu-quick's 10), and
+    a bad task name is refused naming the valid ones."""
+    script = ROOT / "benchmarks" / "random_baseline.py"
+    results = tmp_path / "random_baseline.jsonl"
+    out = subprocess.run([sys.executable, str(script), "--preset", "cpu-quick", "--tasks", "ToyReach-v0", "--seeds",
+                          "0", "--results", str(results)], capture_output=True, text=True, timeout=300, check=True)
+    level = json.loads(out.stdout.strip().splitlines()[-1])["ToyReach-v0"]["0"]
+    run_baseline = json.loads((short_run / "baseline.json").read_text())
+    assert len(level["returns"]) == 10 and level["success_rate"] == level["successes"] / 10
+    assert level["returns"][:2] == run_baseline["returns"]
+    record = json.loads(results.read_text())
+    assert record["figures"]["levels"]["ToyReach-v0"]["0"] == level and record["machine"] and record["mujoco"]
+
+    bad = subprocess.run([sys.executable, str(script), "--tasks", "Nope-v0", "--results", str(results)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "Nope-v0" in bad.stderr and "DoorOpen-v0" in bad.stderr
+
+
 def test_resume_continues_the_same_run(short_run, tmp_path):
     """Resuming 200 -> 300 gives exactly what one uninterrupted 300-step run gives (counters, config, curve)."""
     resumed = tmp_path / "resumed"

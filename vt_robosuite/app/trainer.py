@@ -27,9 +27,11 @@ def eval_seed(run_seed: int) -> int:
     return 1_000_000 + 10_000 * run_seed
 
 
-def baseline_action_seed(run_seed: int) -> int:
-    """The random baseline's actions come from a generator of their own, apart from the run's warm-up actions."""
-    return run_seed + 7
+def measure_random_baseline(env, schedule, run_seed: int) -> rollout.EvalSummary:
+    """The random policy's level that a run measures before it learns: its evaluation episodes under uniform actions
+    from a generator of their own (apart from the run's warm-up actions). `benchmarks/random_baseline.py` plays the
+    same, to record it per machine."""
+    return rollout.random_baseline(env, schedule.baseline_episodes, eval_seed(run_seed), action_seed=run_seed + 7)
 
 
 class Trainer:
@@ -200,8 +202,7 @@ class Trainer:
 
     def _measure_baseline(self) -> None:
         self._progress.phase("random baseline")
-        summary = rollout.random_baseline(self.eval_env, self.schedule.baseline_episodes, eval_seed(self.config.seed),
-                                          action_seed=baseline_action_seed(self.config.seed))
+        summary = measure_random_baseline(self.eval_env, self.schedule, self.config.seed)
         self.baseline = summary.as_dict()
         (self.run_dir / report.BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
         self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
