@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slac_update import RESULTS, append_result, run_context  # noqa: E402
+from slac_update import RESULTS, append_result, run_context
 
 SLAC_UPDATE = Path(__file__).resolve().parent / "slac_update.py"
 

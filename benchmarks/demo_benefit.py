@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_file import ROOT, write_result  # noqa: E402
+from results_file import ROOT, write_result
 
 THRESHOLD = 0.8
 FIGURE = ROOT / "docs" / "images" / "training" / "demo_benefit.png"

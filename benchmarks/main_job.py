@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_file import ROOT, write_result  # noqa: E402
+from results_file import ROOT, write_result
 
 IMAGES = ROOT / "docs" / "images" / "training"
 EVAL_EPISODES = 20

@@ -37,7 +37,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slac_update import (  # noqa: E402
+from slac_update import (
     RESULTS,
     append_result,
     build,
@@ -48,9 +48,9 @@ from slac_update import (  # noqa: E402
     split_run_options,
     warm_up,
 )
-from vt_slac import SlacConfig  # noqa: E402
-from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
-from vt_slac.synthetic import random_replay  # noqa: E402
+from vt_slac import SlacConfig
+from vt_slac.cpu_memory import reuse_freed_memory
+from vt_slac.synthetic import random_replay
 
 REFERENCE_ENCODERS = {"concat": "Concatenation", "poe": "POE", "vtt": "VTT"}  # our name -> the reference's
 REFERENCE_MODULE = Path("slac") / "push_insert_algo.py"

@@ -35,11 +35,11 @@ from torch.nn.attention import SDPBackend, sdpa_kernel
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slac_update import RESULTS, append_result, run_context  # noqa: E402
-from vt_slac import SLAC, SlacConfig  # noqa: E402
-from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
-from vt_slac.encoders.vtt import explicit_attention  # noqa: E402
-from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll  # noqa: E402
+from slac_update import RESULTS, append_result, run_context
+from vt_slac import SLAC, SlacConfig
+from vt_slac.cpu_memory import reuse_freed_memory
+from vt_slac.encoders.vtt import explicit_attention
+from vt_slac.latent_model import fixed_std_gaussian_nll_sum, gaussian_nll
 
 
 def alternate(fns: dict, repeats: int, setup: dict | None = None) -> dict[str, float]:

@@ -41,14 +41,15 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
-from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig  # noqa: E402
-from vt_slac.cpu_memory import reuse_freed_memory  # noqa: E402
-from vt_slac.encoders.base import run_convs_in_nchw  # noqa: E402
-from vt_slac.precision import computes_bf16_natively  # noqa: E402
-from vt_slac.synthetic import random_replay  # noqa: E402
+from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig
+from vt_slac.cpu_memory import reuse_freed_memory
+from vt_slac.encoders.base import run_convs_in_nchw
+from vt_slac.precision import computes_bf16_natively
+from vt_slac.synthetic import random_replay
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_file import RESULTS_DIR as RESULTS, append_result, run_context  # noqa: E402,F401 (re-exported)
+# the other update benchmarks import these three from here
+from results_file import RESULTS_DIR as RESULTS, append_result, run_context
 
 
 def forward_mflops_per_frame(slac: SLAC, frames: int = 8) -> float:

@@ -24,10 +24,10 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import test_learning_toy as toy  # noqa: E402
-import test_learning_toy_demos as toy_demos  # noqa: E402
+import test_learning_toy as toy
+import test_learning_toy_demos as toy_demos
 
-from results_file import report  # noqa: E402
+from results_file import report
 
 
 def run_seed(seed: int) -> dict:

@@ -13,6 +13,6 @@ if sys.platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-from vt_robosuite.envs.registration import TASK_IDS, make  # noqa: E402
+from vt_robosuite.envs.registration import TASK_IDS, make
 
 __all__ = ["TASK_IDS", "make"]
