@@ -152,6 +152,6 @@ def markdown_table(rows: list[dict]) -> str:
         "success held. Random policy: its success rate on the same evaluation episodes (uniform actions, "
         "measured at the start of each run, mean over seeds; the episodes are the same for every encoder, but the "
         "level can differ between kinds of CPU, since contact lets floating-point differences grow: docs/envs.md, "
-        "Determinism). Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env steps at which its curve "
-        "(Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and 80%, read off the "
-        "figures; its model is our fusion (its text) and fusion_seed (its published code).\n")
+        "Determinism). Score: the seed paper's metric, 25 x the mean final success rate. Seed paper: the env steps "
+        "at which its curve (Figs. 4 and 5, seed 0, on the original PyBullet benchmark) first reaches 50% and 80%, "
+        "read off the figures; its model is our fusion (its text) and fusion_seed (its published code).\n")
