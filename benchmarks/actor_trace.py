@@ -24,10 +24,9 @@ import numpy as np
 
 from results_file import report, run_dir_parser
 from vt_robosuite.app import checkpoint as ckpt
-from vt_robosuite.app.rollout import SlacActor
+from vt_robosuite.app.rollout import SlacActor, eval_seed
 from vt_robosuite.app.run_config import read_run_config
 from vt_robosuite.app.tasks import make_env
-from vt_robosuite.app.trainer import eval_seed
 
 
 def _scalars(info: dict) -> dict:

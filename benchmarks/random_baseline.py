@@ -26,9 +26,9 @@ import torch
 from tqdm import tqdm
 
 from results_file import RESULTS_DIR, append_figures
+from vt_robosuite.app.rollout import measure_random_baseline
 from vt_robosuite.app.schedule import make_schedule
 from vt_robosuite.app.tasks import make_env
-from vt_robosuite.app.trainer import measure_random_baseline
 from vt_robosuite.envs.registration import TASKS
 
 

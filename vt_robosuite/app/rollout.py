@@ -132,3 +132,15 @@ def evaluate(env, slac, episodes: int, base_seed: int) -> EvalSummary:
 def random_baseline(env, episodes: int, base_seed: int, action_seed: int) -> EvalSummary:
     rng = np.random.default_rng(action_seed)
     return summarize([run_episode(env, base_seed + i, None, action_rng=rng) for i in range(episodes)])
+
+
+def eval_seed(run_seed: int) -> int:
+    """Evaluation episodes reuse the same seeds every time (and for the random baseline), so points compare."""
+    return 1_000_000 + 10_000 * run_seed
+
+
+def measure_random_baseline(env, schedule, run_seed: int) -> EvalSummary:
+    """The random policy's level that a run measures before it learns: its evaluation episodes under uniform actions
+    from a generator of their own (apart from the run's warm-up actions). `benchmarks/random_baseline.py` plays the
+    same, to record it per machine."""
+    return random_baseline(env, schedule.baseline_episodes, eval_seed(run_seed), action_seed=run_seed + 7)

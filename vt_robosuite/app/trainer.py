@@ -22,18 +22,6 @@ from vt_robosuite.app.run_state import STATE_VERSION, Counters, capture_rng, che
 from vt_robosuite.app.tasks import make_env
 
 
-def eval_seed(run_seed: int) -> int:
-    """Evaluation episodes reuse the same seeds every time (and for the random baseline), so points compare."""
-    return 1_000_000 + 10_000 * run_seed
-
-
-def measure_random_baseline(env, schedule, run_seed: int) -> rollout.EvalSummary:
-    """The random policy's level that a run measures before it learns: its evaluation episodes under uniform actions
-    from a generator of their own (apart from the run's warm-up actions). `benchmarks/random_baseline.py` plays the
-    same, to record it per machine."""
-    return rollout.random_baseline(env, schedule.baseline_episodes, eval_seed(run_seed), action_seed=run_seed + 7)
-
-
 class Trainer:
     def __init__(self, config: RunConfig, run_dir: Path, resume: ckpt.LoadedCheckpoint | None = None,
                  progress: bool = True, init=None):
@@ -202,7 +190,7 @@ class Trainer:
 
     def _measure_baseline(self) -> None:
         self._progress.phase("random baseline")
-        summary = measure_random_baseline(self.eval_env, self.schedule, self.config.seed)
+        summary = rollout.measure_random_baseline(self.eval_env, self.schedule, self.config.seed)
         self.baseline = summary.as_dict()
         (self.run_dir / report.BASELINE_FILE).write_text(json.dumps(self.baseline, indent=2))
         self.logger.scalars("baseline", {"success_rate": summary.success_rate, "return_mean": summary.return_mean}, 0)
@@ -327,7 +315,7 @@ class Trainer:
         c = self.counters
         self._progress.phase("evaluating")
         started = time.monotonic()
-        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, eval_seed(self.config.seed))
+        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, rollout.eval_seed(self.config.seed))
         self._last_eval_seconds = time.monotonic() - started
         c.evaluations += 1
         self._sync_wall_time()
@@ -374,7 +362,7 @@ class Trainer:
 
     def _record_video(self) -> Path | None:
         self._progress.phase("recording video")
-        return rollout.record_episode_video(self.slac, self.config.task, eval_seed(self.config.seed),
+        return rollout.record_episode_video(self.slac, self.config.task, rollout.eval_seed(self.config.seed),
                                             self.run_dir / report.VIDEO_FILE, camera_size=self.schedule.camera_size,
                                             occlusion=self.schedule.occlusion)[1]
 
