@@ -315,7 +315,8 @@ class Trainer:
         c = self.counters
         self._progress.phase("evaluating")
         started = time.monotonic()
-        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes, rollout.eval_seed(self.config.seed))
+        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes,
+                                   rollout.eval_seed(self.config.seed))
         self._last_eval_seconds = time.monotonic() - started
         c.evaluations += 1
         self._sync_wall_time()
