@@ -99,6 +99,30 @@ def test_resume_continues_the_same_run(short_run, tmp_path):
     assert torch.equal(*weights)
 
 
+def test_time_checkpoints_land_within_pre_training_and_at_episode_ends_and_resume_the_same_run(short_run, tmp_path,
+                                                                                               capsys):
+    """checkpoint_every_minutes, made tiny: a checkpoint after every pre-training update and at every episode end
+    (ToyReach's are 50 steps), none mid-episode; the saves leave the run as it was (short_run's curve), and a resume
+    from the middle of the pre-training gives that curve again."""
+    timed = tmp_path / "timed"
+    assert train("--out", str(timed), "--steps", "200", *SETS, "--set", "video=false",
+                 "--set", "checkpoint_every_steps=100000", "--set", "checkpoint_every_minutes=1e-9",
+                 "--set", "keep_checkpoints=100") == 0
+    names = sorted(p.name for p in (timed / "checkpoints").iterdir() if p.is_dir())
+    within_pretraining = [ckpt.checkpoint_name(100, n) for n in range(1, 10)]
+    assert names == sorted([ckpt.checkpoint_name(s) for s in (50, 100, 150, 200)] + within_pretraining)
+    out = capsys.readouterr().out
+    assert "model pre-training: 1/10 updates (" in out and "model pre-training: 10/10 updates (" in out
+
+    def curve(run_dir):
+        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in read_csv(run_dir / "metrics.csv")]
+
+    assert curve(timed) == curve(short_run)
+    assert train("--resume", str(timed / "checkpoints" / ckpt.checkpoint_name(100, 5)), "--steps", "200") == 0
+    assert _counters(timed)["pretrain_updates"] == 10 and _counters(timed)["sessions"] == 2
+    assert curve(timed) == curve(short_run)
+
+
 def test_resume_refuses_conflicting_flags_and_writes_nothing(short_run, capsys):
     before = {p: p.stat().st_mtime_ns for p in short_run.rglob("*") if p.is_file()}
     assert train("--resume", str(short_run), "--encoder", "concat") == 2

@@ -85,11 +85,14 @@ def test_overrides_are_typed_and_checked():
     assert config.schedule.total_env_steps == 500 and config.schedule.eval_episodes == 7
     assert config.slac["gamma"] == 0.9 and config.slac["conv_channels"] == (4, 8, 8, 8)
     assert config.schedule.video is False and config.schedule.checkpoint_every_steps == 1000
+    assert build_run_config("ToyReach-v0", "fusion", 0, "cpu-quick", "cpu", overrides=[
+        "checkpoint_every_minutes=none"]).schedule.checkpoint_every_minutes is None
     assert config.slac["image_size"] == 32 == config.schedule.camera_size  # the camera follows the model
     assert config.slac["encoder"] == "concat" and config.slac_config().encoder == "concat"
     for bad, message in [("nonsense=1", "unknown field"), ("eval_episodes=many", "expected a int"),
                          ("eval_episodes", "key=value"), ("encoder=vtt", "--encoder"),
-                         ("eval_episodes=0", "must be positive")]:
+                         ("eval_episodes=0", "must be positive"),
+                         ("checkpoint_every_minutes=0", "must be positive or none")]:
         with pytest.raises(UsageError, match=message):
             build_run_config("ToyReach-v0", "fusion", 0, "cpu-quick", "cpu", overrides=[bad])
 

@@ -24,6 +24,10 @@ class Schedule:
     eval_episodes: int = 10
     baseline_episodes: int = 10  # random-policy episodes measured in the same run, drawn as a line on the curve
     checkpoint_every_steps: int = 5_000
+    # Also checkpoint once this long has passed since the last checkpoint (None = off), so that a crash loses at
+    # most this much of a slow run (VTT's model pre-training alone takes hours on a CPU): within the model
+    # pre-training after an update, otherwise at the end of an episode, where a resume is exact.
+    checkpoint_every_minutes: float | None = 30.0
     keep_checkpoints: int = 2
     replay_capacity: int = 100_000
     camera_size: int = 84

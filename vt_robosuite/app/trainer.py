@@ -128,7 +128,12 @@ class Trainer:
         except ckpt.CheckpointError as error:
             self._print(f"WARNING: {error}")
             return None
+        self._last_saved_at = time.monotonic()
         return path
+
+    def _checkpoint_overdue(self) -> bool:
+        minutes = self.schedule.checkpoint_every_minutes
+        return minutes is not None and time.monotonic() - self._last_saved_at >= 60.0 * minutes
 
     # --- the loop ------------------------------------------------------------------------------------------------
 
@@ -150,7 +155,7 @@ class Trainer:
 
     def train(self) -> int:
         """Run to `total_env_steps` (or until SIGINT/SIGTERM). Returns the exit status."""
-        self._session_start = time.monotonic()
+        self._session_start = self._last_saved_at = time.monotonic()
         self._wall_at_start = self.counters.wall_time_s
         self.counters.sessions += 1
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -244,12 +249,20 @@ class Trainer:
     def _pretrain(self) -> None:
         s, c = self.schedule, self.counters
         self._progress.phase("model pre-training")
-        report_every = max(1, s.pretrain_model_updates // 50)
+        refresh_every = max(1, s.pretrain_model_updates // 50)
+        log_every = max(1, s.pretrain_model_updates // 10)  # a line per tenth in a log without the bar
+        started, updates_at_start = time.monotonic(), c.pretrain_updates
         while c.pretrain_updates < s.pretrain_model_updates and self.stop_signal is None:
             self._update_model()
             c.pretrain_updates += 1
-            if c.pretrain_updates % report_every == 0:
+            if c.pretrain_updates % refresh_every == 0:
                 self._refresh_bar(f"pre-train {c.pretrain_updates}/{s.pretrain_model_updates}")
+            if not self.progress and c.pretrain_updates % log_every == 0:
+                per_update = (time.monotonic() - started) / (c.pretrain_updates - updates_at_start)
+                self._print(f"model pre-training: {c.pretrain_updates}/{s.pretrain_model_updates} updates "
+                            f"({per_update:.2f} s per update)")
+            if c.pretrain_updates < s.pretrain_model_updates and self._checkpoint_overdue():
+                self.save("periodic (time)")
         if self.stop_signal is None:
             self.logger.scalars("train", self.losses, c.env_steps)
             self.save("end of model pre-training")
@@ -278,8 +291,9 @@ class Trainer:
             if c.episodes % s.eval_every_episodes == 0:
                 self._evaluate()
             self._episode_open = False
-            if checkpoint_due:  # before the next reset: a resume from here replays the very same run
-                self.save("periodic")
+            overdue = c.env_steps < s.total_env_steps and self._checkpoint_overdue()
+            if checkpoint_due or overdue:  # before the next reset: a resume from here replays the very same run
+                self.save("periodic" if checkpoint_due else "periodic (time)")
         elif checkpoint_due:  # mid-episode: a resume starts a new episode (the cut one is not counted)
             self.save("periodic")
 
