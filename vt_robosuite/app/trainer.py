@@ -127,8 +127,8 @@ class Trainer:
                                         keep=self.schedule.keep_checkpoints, meta=meta)
         except ckpt.CheckpointError as error:
             self._print(f"WARNING: {error}")
-            return None
-        self._last_saved_at = time.monotonic()
+            path = None
+        self._last_saved_at = time.monotonic()  # after a failed save too: the time rule retries an interval later
         return path
 
     def _checkpoint_overdue(self) -> bool:
