@@ -89,6 +89,24 @@ class RunLogger:
         if self.wandb is not None:
             self.wandb.log({f"{prefix}/{k}": v for k, v in numeric.items()}, step=step)
 
+    def evaluation(self, counters: dict, summary) -> None:
+        """One evaluation (a ``rollout.EvalSummary``) at ``counters``: its row of the curve and its scalars, flushed
+        at once."""
+        self.eval_csv.append({**counters, "eval_success_rate": summary.success_rate,
+                              "eval_return_mean": summary.return_mean, "eval_return_std": summary.return_std,
+                              "eval_score": summary.score, "eval_episodes": summary.episodes})
+        self.scalars("eval", {"success_rate": summary.success_rate, "return_mean": summary.return_mean,
+                              "score": summary.score}, counters["env_steps"])
+        self.flush()
+
+    def episode(self, counters: dict, episode_return: float, success: bool, length: int, phase: str,
+                losses: dict) -> None:
+        """One training episode at ``counters`` with the latest losses: its row and its scalars."""
+        self.train_csv.append({**counters, "episode_return": episode_return, "episode_success": int(success),
+                               "episode_length": length, "phase": phase, **losses})
+        self.scalars("train", {"episode_return": episode_return, "episode_success": float(success), **losses},
+                     counters["env_steps"])
+
     def flush(self) -> None:
         self.tb.flush()
 

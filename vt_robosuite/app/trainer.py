@@ -335,23 +335,13 @@ class Trainer:
         c.evaluations += 1
         self._sync_wall_time()
         self.last_eval = {"env_steps": c.env_steps, **summary.as_dict()}
-        row = {**asdict(c), "eval_success_rate": summary.success_rate, "eval_return_mean": summary.return_mean,
-               "eval_return_std": summary.return_std, "eval_score": summary.score, "eval_episodes": summary.episodes}
-        self.logger.eval_csv.append(row)
-        self.logger.scalars("eval", {"success_rate": summary.success_rate, "return_mean": summary.return_mean,
-                                     "score": summary.score}, c.env_steps)
-        self.logger.flush()
+        self.logger.evaluation(asdict(c), summary)
         self._refresh_bar()
 
     def _log_episode(self, phase: str) -> None:
         self._sync_wall_time()
-        row = {**asdict(self.counters), "episode_return": self._episode_return,
-               "episode_success": int(self._episode_success), "episode_length": self._episode_length,
-               "phase": phase, **self.losses}
-        self.logger.train_csv.append(row)
-        self.logger.scalars("train", {"episode_return": self._episode_return,
-                                      "episode_success": float(self._episode_success), **self.losses},
-                            self.counters.env_steps)
+        self.logger.episode(asdict(self.counters), self._episode_return, self._episode_success, self._episode_length,
+                            phase, self.losses)
         self._refresh_bar()
 
     # --- the end of a run ----------------------------------------------------------------------------------------
