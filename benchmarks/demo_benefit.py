@@ -1,18 +1,19 @@
 """What demonstrations buy: env steps and wall clock to 50 % / 80 % evaluation success with 0, 5, 20 and 50
 scripted-expert episodes (fusion SLAC, the cpu-quick schedule), over seeds; writes results/demo_benefit.json.
 
-    uv run python benchmarks/demo_benefit.py                                  # the default grid, resumable
+    uv run python benchmarks/demo_benefit.py --jobs 2                         # the default grid, resumable
     uv run python benchmarks/demo_benefit.py --tasks DoorOpen-v0 --demos none expert:20 --seeds 0
 
 One `vt-slac compare` grid per demonstration setting, in runs/demo_benefit/<setting>/. It is incremental: interrupt
 it at any time and run the same command again; finished runs are reused and unfinished ones resume. After every
 setting it rewrites results/demo_benefit.json from every run with results so far (a setting with no finished run
-is left out), so a partial grid is reported as partial: each row says how many seeds it holds. It also draws
-docs/images/training/demo_benefit.png: evaluation success against env steps per setting, mean ± std over seeds, one
-panel per task.
+is left out), so a partial grid is reported as partial: each row says how many seeds it holds, and each of its runs
+keeps its whole curve. From those curves it draws docs/images/training/demo_benefit.png: evaluation success against
+env steps per setting, mean ± std over seeds, one panel per task.
 
 The cpu-quick schedule runs with its time budget off, so every run reaches the same env steps whatever the machine's
-load; video off. The default grid is 2 tasks x 4 settings x 2 seeds = 16 runs of ~12 min each on the 2-core CPU.
+load; video off. The default grid is 2 tasks x 4 settings x 2 seeds = 16 runs of ~12 min each on the 2-core CPU,
+two at a time with --jobs 2.
 """
 
 from __future__ import annotations
@@ -54,22 +55,21 @@ def runs_reaching(grid: Path, task: str, threshold: float) -> list[dict]:
                       "env_steps": int(hit["env_steps"]) if hit else None,
                       "wall_time_s": round(float(hit["wall_time_s"]), 1) if hit else None,
                       "evaluations_from_then_on": len(after),
-                      "of_them_at_threshold": sum(rate >= threshold for rate in after)})
+                      "of_them_at_threshold": sum(rate >= threshold for rate in after),
+                      # the whole curve, so that the figure is redrawn from this file once the runs are gone
+                      "curve": {"env_steps": [int(r["env_steps"]) for r in rows], "success": success}})
     return found
 
 
-def curves(grid: Path, task: str) -> list[tuple[list[float], list[float]]]:
-    """Per run of ``task`` in ``grid``: (env steps, evaluation success) of every evaluation."""
-    return [([float(r["env_steps"]) for r in rows], [float(r["eval_success_rate"]) for r in rows])
-            for _, rows in _runs(grid, task)]
-
-
-def draw(out: Path, tasks: list[str], settings: list[str]) -> None:
+def draw(rows: list[dict], tasks: list[str], settings: list[str]) -> None:
+    """The figure from the result's rows: per task and setting, every run's curve."""
     from vt_robosuite.app.plots import plot_comparison
 
     label = {"none": "none (the paper's SLAC)"}
-    drawn = {task: {label.get(s, s.replace("expert:", "") + " expert episodes"): runs
-                    for s in settings if (runs := curves(out / s.replace(":", ""), task))} for task in tasks}
+    drawn = {task: {label.get(s, s.replace("expert:", "") + " expert episodes"):
+                    [(run["curve"]["env_steps"], run["curve"]["success"]) for run in row["runs"]]
+                    for s in settings for row in rows if row["demos"] == s and row["task"] == task}
+             for task in tasks}
     drawn = {task: per for task, per in drawn.items() if per}
     if drawn:
         FIGURE.parent.mkdir(parents=True, exist_ok=True)
@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--steps", type=int, default=6_000, help="env steps per run (cpu-quick's)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "demo_benefit")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at a time (one thread each)")
     parser.add_argument("--report-only", action="store_true", help="no training: rewrite the result from the runs")
     args = parser.parse_args(argv)
 
@@ -99,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                                "--set", "video=false",
                                # one thread for every run, so that their wall clocks compare (left to itself,
                                # compare picks threads by the load average at each run's start)
-                               "--threads", "1"])
+                               "--threads", "1", "--jobs", str(args.jobs)])
         table = grid / "comparison.csv"
         if table.is_file():
             with table.open() as handle:
@@ -108,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         path = write_result("demo_benefit", {"settings": args.demos, "seeds": args.seeds, "steps": args.steps,
                                              "rows": rows})
         print(f"wrote {path} ({len(rows)} rows)")
-    draw(args.out, args.tasks, args.demos)
+    draw(rows, args.tasks, args.demos)
     return status
 
 
