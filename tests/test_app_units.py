@@ -248,6 +248,30 @@ def test_a_one_panel_comparison_legend_is_not_clipped(tmp_path):
         assert edge.min() > 250, "something is drawn up to the image's edge: clipped"
 
 
+def test_comparison_legends_of_long_labels_take_fewer_columns_instead_of_overlapping(tmp_path):
+    """Two panels whose curves have long names (benchmarks/demo_benefit.py's settings): three columns would run each
+    legend past its panel into the other's and widen the saved image; in fewer columns the image is as wide as with
+    short names. The score axis's label stays on the canvas when no legend reaches past it."""
+    from PIL import Image
+
+    from vt_robosuite.app.plots import plot_comparison
+
+    runs = [(np.array([100, 200, 300]), np.array([0.0, 0.6, 1.0]))]
+    tasks = ("DoorOpen-v0", "PegInsertion-v0")
+    widths = {}
+    for kind, names in (("short", ("a", "b", "c", "d")), ("long", ("none (the paper's SLAC)", "5 expert episodes",
+                                                                   "20 expert episodes", "50 expert episodes"))):
+        plot_comparison({task: {name: runs for name in names} for task in tasks}, tmp_path / f"{kind}.png")
+        widths[kind] = Image.open(tmp_path / f"{kind}.png").width
+    assert widths["long"] <= widths["short"] + 4, widths
+    # the rightmost panel's score label is on the canvas: along the image's right edge only that label, centred on
+    # the panel's height (without it the edge is the axis line, from the panel's top to its bottom)
+    pixels = np.asarray(Image.open(tmp_path / "short.png").convert("L"))
+    rows = np.flatnonzero(pixels[:, -20:].min(axis=1) < 200)
+    height = pixels.shape[0]
+    assert len(rows) > 50 and 0.2 * height < rows.min() and rows.max() < 0.7 * height, (rows.min(), rows.max())
+
+
 def test_comparison_styles_follow_the_registry_and_the_occlusion_level():
     """An encoder has one colour in every comparison figure, whatever it is drawn beside; occlusion changes the line."""
     from vt_robosuite.app.compare import condition_styles

@@ -58,7 +58,7 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
     (colour, line style); a curve without one takes the next unused colour and a solid line."""
     plt = _pyplot()
     tasks = list(curves)
-    legends = []
+    extra_artists = []  # what the saved canvas must hold beside the panels
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
     styles = dict(styles or {})  # an encoder keeps its style in every panel
     for ax, task in zip(axes[0], tasks):
@@ -86,23 +86,34 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
         if metric == "eval_success_rate":
             ax.set_ylim(-0.03, 1.03)
             # the seed paper's axis: score = 25 x success rate
-            _score_axis(ax)
+            extra_artists.append(_score_axis(ax))
         ax.grid(alpha=0.3)
-        # below the panel: inside it the legend would hide the late evaluations and the seed paper's points
-        legend = ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
+        # below the panel: inside it the legend would hide the late evaluations and the seed paper's points; in as
+        # many columns (3 at most) as fit the panel's share of the figure, so that neighbouring legends do not overlap
+        renderer, share = fig.canvas.get_renderer(), fig.bbox.width / len(tasks)
+        for ncol in (3, 2, 1):
+            if ax.get_legend():
+                ax.get_legend().remove()
+            legend = ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=ncol, frameon=False)
+            if legend.get_window_extent(renderer).width <= share:
+                break
         # out of the layout, so that a legend wider than its panel does not squeeze the panel; the saved canvas
         # grows to hold it instead
         legend.set_in_layout(False)
-        legends.append(legend)
-    fig.savefig(path, dpi=110, bbox_inches="tight", bbox_extra_artists=legends, pad_inches=0.1)
+        extra_artists.append(legend)
+    # a list of extra artists replaces matplotlib's default one, so the score axes are named too: without them the
+    # rightmost panel's score label is cut off wherever no legend reaches past it
+    fig.savefig(path, dpi=110, bbox_inches="tight", bbox_extra_artists=extra_artists, pad_inches=0.1)
     plt.close(fig)
 
 
-def _score_axis(ax) -> None:
-    """The seed paper's score (25 x success rate) as a second y axis beside a success-rate axis."""
+def _score_axis(ax):
+    """The seed paper's score (25 x success rate) as a second y axis beside a success-rate axis; returns it."""
     from vt_robosuite.app.rollout import SCORE_PER_SUCCESS as k
 
-    ax.secondary_yaxis("right", functions=(lambda x: k * x, lambda y: y / k)).set_ylabel("score (25 x success)")
+    score = ax.secondary_yaxis("right", functions=(lambda x: k * x, lambda y: y / k))
+    score.set_ylabel("score (25 x success)")
+    return score
 
 
 def align_seeds(runs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
