@@ -3,6 +3,7 @@ scripted-expert episodes (fusion SLAC, the cpu-quick schedule), over seeds; writ
 
     uv run python benchmarks/demo_benefit.py --jobs 2                         # the default grid, resumable
     uv run python benchmarks/demo_benefit.py --tasks DoorOpen-v0 --demos none expert:20 --seeds 0
+    uv run python benchmarks/demo_benefit.py --draw-only                      # the figure from the committed result
 
 One `vt-slac compare` grid per demonstration setting, in runs/demo_benefit/<setting>/. It is incremental: interrupt
 it at any time and run the same command again; finished runs are reused and unfinished ones resume. After every
@@ -20,11 +21,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_file import ROOT, write_result
+from results_file import RESULTS_DIR, ROOT, write_result
 
 THRESHOLD = 0.8
 FIGURE = ROOT / "docs" / "images" / "training" / "demo_benefit.png"
@@ -86,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "demo_benefit")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time (one thread each)")
     parser.add_argument("--report-only", action="store_true", help="no training: rewrite the result from the runs")
+    parser.add_argument("--draw-only", action="store_true",
+                        help="no training, no result: redraw the figure from results/demo_benefit.json")
     args = parser.parse_args(argv)
+    if args.draw_only:
+        figures = json.loads((RESULTS_DIR / "demo_benefit.json").read_text())["figures"]
+        draw(figures["rows"], args.tasks, figures["settings"])
+        return 0
 
     from vt_robosuite.app.cli import main as vt_slac
 
