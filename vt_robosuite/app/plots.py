@@ -61,6 +61,7 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
     extra_artists = []  # what the saved canvas must hold beside the panels
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4.6), squeeze=False, constrained_layout=True)
     styles = dict(styles or {})  # an encoder keeps its style in every panel
+    renderer, share = fig.canvas.get_renderer(), fig.bbox.width / len(tasks)  # a legend fits within its share
     for ax, task in zip(axes[0], tasks):
         references_drawn = set()
         for encoder, runs in curves[task].items():
@@ -90,7 +91,6 @@ def plot_comparison(curves: dict, path: Path, metric: str = "eval_success_rate",
         ax.grid(alpha=0.3)
         # below the panel: inside it the legend would hide the late evaluations and the seed paper's points; in as
         # many columns (3 at most) as fit the panel's share of the figure, so that neighbouring legends do not overlap
-        renderer, share = fig.canvas.get_renderer(), fig.bbox.width / len(tasks)
         for ncol in (3, 2, 1):
             if ax.get_legend():
                 ax.get_legend().remove()
