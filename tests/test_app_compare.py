@@ -50,6 +50,7 @@ def test_compare_keeps_its_results_and_a_fresh_clone_redraws_them_without_traini
     assert manifest["cells"] == ["ToyReach-v0-concat-s0", "ToyReach-v0-concat-s1"]
     assert manifest["command"].startswith("vt-slac ") and manifest["torch"] and manifest["machine"]
     table = (results / "comparison.md").read_text()
+    assert "| ToyReach-v0-concat-s1 | 150 of 150 | yes |" in (results / "comparison.runs.md").read_text()
     # --draw-only runs nothing, also for a cell that has not started
     assert main([*grid, "--out", str(tmp_path / "grid"), "--draw-only", "--seeds", "0", "1", "2"]) == 0
     assert not (tmp_path / "grid" / "ToyReach-v0-concat-s2").exists()

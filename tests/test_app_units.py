@@ -410,6 +410,30 @@ def test_occlusion_is_a_training_condition_checked_before_any_run_folder(tmp_pat
     build_run_config("ToyReach-v0", "concat", 0, "cpu-quick", "cpu", overrides=["occlusion=none"])  # the default
 
 
+def test_the_runs_table_times_the_learning_phase_of_each_run():
+    """A run's wall clock per env step while learning spans its evaluations with actor-critic updates (the random
+    steps and the pre-training left out); with fewer than two of those there is none. A line per run, seeds
+    ascending, an unfinished run's machine said to be unrecorded."""
+    from vt_robosuite.app.compare import Cell
+    from vt_robosuite.app.comparison_table import learning_seconds_per_step, run_rows, runs_markdown
+
+    def row(steps, ac_updates, wall):
+        return {"env_steps": str(steps), "actor_critic_updates": str(ac_updates), "wall_time_s": str(wall)}
+
+    # 1,000 random steps in 10 s, pre-training to 1,200 s, then 2,000 env steps in 1,000 s
+    rows = [row(1000, 0, 10.0), row(1500, 500, 1200.0), row(2500, 1500, 1700.0), row(3500, 2500, 2200.0)]
+    assert learning_seconds_per_step(rows) == pytest.approx(0.5)
+    assert learning_seconds_per_step(rows[:2]) is None and learning_seconds_per_step([]) is None
+    results = {Cell("T", "fusion", seed): {"steps": np.array([1000.0, 3500.0 - 1000 * seed]), "finished": seed == 0,
+                                           "rows": rows[:4 - seed * 2],
+                                           "facts": {"target_env_steps": 3500,
+                                                     "hardware": "CPU X, 2 cores" if seed == 0 else None}}
+               for seed in (1, 0)}
+    lines = runs_markdown(run_rows(results, ["T"], ["fusion"])).splitlines()
+    assert lines[2:4] == ["| T-fusion-s0 | 3,500 of 3,500 | yes | 0.50 | CPU X, 2 cores |",
+                          "| T-fusion-s1 | 2,500 of 3,500 | no | - | not recorded (recorded when a run finishes) |"]
+
+
 def test_compare_occlusion_levels_are_cells_of_their_own(tmp_path, capsys):
     import argparse
 

@@ -13,7 +13,8 @@ evaluations (``<cell>.csv``, its metrics.csv) and facts (``<cell>.json``: task, 
 reached of how many, curriculum, demonstrations, image size, finished, parameters, hardware), the table, the
 figure, and a manifest (commit, command, machine, torch). A cell finished there is not run again, so on a fresh
 clone the same command redraws the figure and table from the committed files, and runs only the cells still
-missing or unfinished. The table, figure and manifest are ``NAME.md``, ``NAME.csv``, ``NAME.png`` and
+missing or unfinished. The table, figure, runs and manifest are ``NAME.md``, ``NAME.csv``, ``NAME.png``,
+``NAME.runs.md`` (a line per cell: how far it got, its wall clock while learning, its machine) and
 ``NAME.manifest.json`` (``--name``, default comparison), so that grids sharing cells (the input ablation and the
 occlusion study share the unoccluded fusion and concat cells with the main grid) keep them in one results folder,
 each drawing beside the others.
@@ -35,7 +36,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vt_robosuite.app.comparison_table import THRESHOLDS, condition_label, markdown_table, random_levels, table_rows
+from vt_robosuite.app.comparison_table import (
+    THRESHOLDS,
+    condition_label,
+    markdown_table,
+    random_levels,
+    run_rows,
+    runs_markdown,
+    table_rows,
+)
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
 from vt_robosuite.app.run_config import RUN_FILE, override_field
@@ -49,7 +58,7 @@ DEFAULT_NAME = "comparison"
 def drawing_files(name: str) -> dict[str, str]:
     """The files one drawing of the grid writes into --out and --results."""
     return {"figure": f"{name}.png", "table_md": f"{name}.md", "table_csv": f"{name}.csv",
-            "manifest": f"{name}.manifest.json"}
+            "runs_md": f"{name}.runs.md", "manifest": f"{name}.manifest.json"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,8 +94,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run nothing: draw the figure and table (and update --results) from what --out and "
                              "--results hold now, e.g. while the grid runs elsewhere")
     parser.add_argument("--name", default=DEFAULT_NAME,
-                        help="the drawing's file names in --out and --results: NAME.md, NAME.csv, NAME.png and "
-                             "NAME.manifest.json (default %(default)s); another name draws a grid that shares cells "
+                        help="the drawing's file names in --out and --results: NAME.md, NAME.csv, NAME.png, "
+                             "NAME.runs.md and NAME.manifest.json (default %(default)s); another name draws a grid that shares cells "
                              "with the first beside it")
     parser.add_argument("--figure", type=Path, help="also copy the figure here (default only <out>/NAME.png)")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
@@ -311,7 +320,7 @@ def publish_results(results: dict, out: Path, results_dir: Path, preset: str, na
         facts = {**result["facts"], "preset": result["facts"].get("preset") or preset}
         (results_dir / f"{cell.name}.json").write_text(json.dumps(facts, indent=2) + "\n")
     files = drawing_files(name)
-    for kind in ("figure", "table_md", "table_csv"):
+    for kind in ("figure", "table_md", "table_csv", "runs_md"):
         (results_dir / files[kind]).write_bytes((out / files[kind]).read_bytes())
     import torch
 
@@ -382,3 +391,4 @@ def write_outputs(results: dict, out: Path, tasks: list[str], encoders: list[str
         writer.writeheader()
         writer.writerows(rows)
     (out / files["table_md"]).write_text(markdown_table(rows))
+    (out / files["runs_md"]).write_text(runs_markdown(run_rows(results, tasks, encoders, occlusions)))

@@ -1,7 +1,9 @@
 """The comparison's table: per task, encoder and occlusion level, env steps to 50% / 80% success (each seed's first
 evaluation at or above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled
 over seeds with its 95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows
-(comparison.csv) and markdown (comparison.md). `compare.py` runs the grid and collects each cell's results for it."""
+(comparison.csv) and markdown (comparison.md); and a line per run (comparison.runs.md): how far it got, its wall clock
+per env step while learning and the machine that finished it. `compare.py` runs the grid and collects each cell's
+results for it."""
 
 from __future__ import annotations
 
@@ -116,6 +118,53 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
                    parameters=next((results[c]["params"] for c in cells if results[c]["params"]), None))
         rows.append(row)
     return rows
+
+
+def learning_seconds_per_step(rows: list[dict]) -> float | None:
+    """A run's wall-clock seconds per env step while it learns, evaluations included: from its first evaluation
+    after the actor-critic updates began to its last (None: fewer than two of those). Unlike the whole run's rate
+    it leaves out the random steps (cheap) and the model's pre-training (dear), so that an unfinished run's rate
+    reads like a finished one's."""
+    learning = [r for r in rows if float(r.get("actor_critic_updates") or 0) > 0]
+    if len(learning) < 2:
+        return None
+    first, last = learning[0], learning[-1]
+    span = float(last["env_steps"]) - float(first["env_steps"])
+    return (float(last["wall_time_s"]) - float(first["wall_time_s"])) / span if span > 0 else None
+
+
+def run_rows(results: dict, tasks: list[str], encoders: list[str],
+             occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> list[dict]:
+    """A row per run (cell) in the table's order, seeds ascending: the env steps it reached of how many, whether
+    it finished, its wall clock while learning (``learning_seconds_per_step``) and the machine that finished it."""
+    rows = []
+    for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
+        cells = sorted((c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)),
+                       key=lambda c: c.seed)
+        for cell in cells:
+            facts = results[cell].get("facts") or {}
+            rows.append({"run": cell.name, "env_steps": int(results[cell]["steps"][-1]),
+                         "target_env_steps": facts.get("target_env_steps"), "finished": results[cell]["finished"],
+                         "learning_s_per_env_step": learning_seconds_per_step(results[cell].get("rows") or []),
+                         "hardware": facts.get("hardware")})
+    return rows
+
+
+def runs_markdown(rows: list[dict]) -> str:
+    lines = ["| run | env steps | finished | s / env step while learning | machine (of the run's end) |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        target = f" of {r['target_env_steps']:,}" if r["target_env_steps"] else ""
+        rate = "-" if r["learning_s_per_env_step"] is None else f"{r['learning_s_per_env_step']:.2f}"
+        machine = r["hardware"] or "not recorded (recorded when a run finishes)"
+        lines.append(f"| {r['run']} | {r['env_steps']:,}{target} | {'yes' if r['finished'] else 'no'} | {rate} | "
+                     f"{machine} |")
+    return "\n".join(lines) + (
+        "\n\nS / env step while learning: wall clock from a run's first evaluation after its actor-critic updates "
+        "began to its last, evaluations included, over the env steps between them (its CSV's wall_time_s). Runs "
+        "that shared a machine with other runs, or ran on another kind of CPU, are slower or faster for that: "
+        "compare like with like. Machine: the CPU and torch threads of the process that finished the run; a run "
+        "can have resumed on another machine.\n")
 
 
 def markdown_table(rows: list[dict]) -> str:
