@@ -256,17 +256,20 @@ def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     assert rows == sorted(rows) and len(rows) == len(set(rows)), "rows past the checkpoint were not dropped"
 
 
-def test_compare_reports_the_parameters_of_an_unfinished_run_from_its_checkpoint(short_run, tmp_path):
+def test_compare_reports_the_parameters_machine_and_commit_of_an_unfinished_run_from_its_checkpoint(short_run,
+                                                                                                    tmp_path):
     from vt_robosuite.app.compare import Cell, collect
 
     cell = Cell("ToyReach-v0", "fusion", 0)
     shutil.copytree(short_run, tmp_path / cell.name)
-    parameters = json.loads((tmp_path / cell.name / "summary.json").read_text())["parameters"]
+    summary = json.loads((tmp_path / cell.name / "summary.json").read_text())
     (tmp_path / cell.name / "summary.json").unlink()  # stopped before its end: no summary yet
     facts = collect(tmp_path, [cell])[cell]["facts"]
-    assert facts["finished"] is False and facts["parameters"] == parameters > 0
+    assert facts["finished"] is False and facts["parameters"] == summary["parameters"] > 0
+    assert (facts["hardware"], facts["commit"]) == (summary["hardware"], summary["commit"])  # the same process's
     shutil.rmtree(tmp_path / cell.name / "checkpoints")
-    assert collect(tmp_path, [cell])[cell]["facts"]["parameters"] is None
+    facts = collect(tmp_path, [cell])[cell]["facts"]
+    assert facts["parameters"] is None and facts["hardware"] is None and facts["commit"] is None
 
 
 def test_time_budget_ends_the_run_early_but_completely(tmp_path, monkeypatch):

@@ -413,7 +413,7 @@ def test_occlusion_is_a_training_condition_checked_before_any_run_folder(tmp_pat
 def test_the_runs_table_times_the_learning_phase_of_each_run():
     """A run's wall clock per env step while learning spans its evaluations with actor-critic updates (the random
     steps and the pre-training left out); with fewer than two of those there is none. A line per run, seeds
-    ascending, an unfinished run's machine said to be unrecorded."""
+    ascending, a machine not recorded said so."""
     from vt_robosuite.app.compare import Cell
     from vt_robosuite.app.comparison_table import learning_seconds_per_step, run_rows, runs_markdown
 
@@ -431,7 +431,7 @@ def test_the_runs_table_times_the_learning_phase_of_each_run():
                for seed in (1, 0)}
     lines = runs_markdown(run_rows(results, ["T"], ["fusion"])).splitlines()
     assert lines[2:4] == ["| T-fusion-s0 | 3,500 of 3,500 | yes | 0.50 | CPU X, 2 cores |",
-                          "| T-fusion-s1 | 2,500 of 3,500 | no | - | not recorded (recorded when a run finishes) |"]
+                          "| T-fusion-s1 | 2,500 of 3,500 | no | - | not recorded |"]
 
 
 def test_compare_occlusion_levels_are_cells_of_their_own(tmp_path, capsys):

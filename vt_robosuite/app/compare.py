@@ -263,15 +263,17 @@ def collect(out: Path, cells: list[Cell]) -> dict:
             continue
         summary = json.loads((run_dir / SUMMARY_FILE).read_text()) if (run_dir / SUMMARY_FILE).is_file() else {}
         run = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
+        checkpoint = {} if summary else _checkpoint_meta(run_dir)
         schedule = run.get("schedule") or {}
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
                  "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
                  "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
                  "camera_size": schedule.get("camera_size"), "occlusion": cell.occlusion, "finished": bool(summary),
-                 "parameters": summary.get("parameters") or _checkpoint_parameters(run_dir),
-                 "hardware": summary.get("hardware"), "wall_time_s": float(rows[-1]["wall_time_s"]),
-                 "random_success_rate": _random_success(run_dir),
-                 "commit": summary.get("commit")}  # of the code that finished the run
+                 "parameters": summary.get("parameters") or checkpoint.get("parameters"),
+                 "hardware": summary.get("hardware") or checkpoint.get("hardware"),
+                 "wall_time_s": float(rows[-1]["wall_time_s"]), "random_success_rate": _random_success(run_dir),
+                 # of the code that finished the run, or that wrote an unfinished one's latest checkpoint
+                 "commit": summary.get("commit") or checkpoint.get("commit")}
         results[cell] = _result(rows, facts)
     return results
 
@@ -284,15 +286,15 @@ def _random_success(run_dir: Path) -> float | None:
     return json.loads(path.read_text())["success_rate"] if path.is_file() else None
 
 
-def _checkpoint_parameters(run_dir: Path) -> int | None:
-    """The parameter count in the manifest of an unfinished run's latest checkpoint (None: none recorded there)."""
+def _checkpoint_meta(run_dir: Path) -> dict:
+    """The facts in the manifest of an unfinished run's latest checkpoint (parameters, hardware, commit; empty: no
+    readable checkpoint, or one written before it recorded them)."""
     from vt_robosuite.app.checkpoint import CheckpointError, find_checkpoint, manifest_meta
 
     try:
-        meta = manifest_meta(find_checkpoint(run_dir, quiet=True)) or {}
+        return manifest_meta(find_checkpoint(run_dir, quiet=True)) or {}
     except CheckpointError:
-        return None
-    return meta.get("parameters")
+        return {}
 
 
 def _result(rows: list[dict], facts: dict) -> dict:

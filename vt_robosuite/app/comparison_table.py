@@ -2,7 +2,7 @@
 evaluation at or above it: mean ± std over the seeds that got there) beside the seed paper's, final success pooled
 over seeds with its 95% interval, the paper's score, wall clock per 1k env steps and parameters, as rows
 (comparison.csv) and markdown (comparison.md); and a line per run (comparison.runs.md): how far it got, its wall clock
-per env step while learning and the machine that finished it. `compare.py` runs the grid and collects each cell's
+per env step while learning and the machine that ran it last. `compare.py` runs the grid and collects each cell's
 results for it."""
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def learning_seconds_per_step(rows: list[dict]) -> float | None:
 def run_rows(results: dict, tasks: list[str], encoders: list[str],
              occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> list[dict]:
     """A row per run (cell) in the table's order, seeds ascending: the env steps it reached of how many, whether
-    it finished, its wall clock while learning (``learning_seconds_per_step``) and the machine that finished it."""
+    it finished, its wall clock while learning (``learning_seconds_per_step``) and the machine that ran it last."""
     rows = []
     for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
         cells = sorted((c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)),
@@ -151,20 +151,20 @@ def run_rows(results: dict, tasks: list[str], encoders: list[str],
 
 
 def runs_markdown(rows: list[dict]) -> str:
-    lines = ["| run | env steps | finished | s / env step while learning | machine (of the run's end) |",
+    lines = ["| run | env steps | finished | s / env step while learning | machine (the last to run it) |",
              "|---|---|---|---|---|"]
     for r in rows:
         target = f" of {r['target_env_steps']:,}" if r["target_env_steps"] else ""
         rate = "-" if r["learning_s_per_env_step"] is None else f"{r['learning_s_per_env_step']:.2f}"
-        machine = r["hardware"] or "not recorded (recorded when a run finishes)"
+        machine = r["hardware"] or "not recorded"
         lines.append(f"| {r['run']} | {r['env_steps']:,}{target} | {'yes' if r['finished'] else 'no'} | {rate} | "
                      f"{machine} |")
     return "\n".join(lines) + (
         "\n\nS / env step while learning: wall clock from a run's first evaluation after its actor-critic updates "
         "began to its last, evaluations included, over the env steps between them (its CSV's wall_time_s). Runs "
         "that shared a machine with other runs, or ran on another kind of CPU, are slower or faster for that: "
-        "compare like with like. Machine: the CPU and torch threads of the process that finished the run; a run "
-        "can have resumed on another machine.\n")
+        "compare like with like. Machine: the CPU and torch threads of the process that finished the run, or that "
+        "wrote an unfinished run's latest checkpoint; a run can have resumed on another machine.\n")
 
 
 def markdown_table(rows: list[dict]) -> str:

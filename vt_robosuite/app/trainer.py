@@ -121,7 +121,9 @@ class Trainer:
         meta = {"reason": reason, "env_steps": self.counters.env_steps, "task": self.config.task,
                 "encoder": self.config.encoder, "seed": self.config.seed,
                 "pretrain_updates": self.counters.pretrain_updates,
-                "parameters": report.count_parameters(self.slac)}  # what compare reports for an unfinished run
+                # what compare reports for an unfinished run: its size, and the machine and code running it
+                "parameters": report.count_parameters(self.slac), "hardware": report.hardware(self.config.device),
+                "commit": report.source_commit()}
         try:
             path = ckpt.save_checkpoint(self.run_dir, name, self.slac, self.trainer_state(), self.replay.state_dict(),
                                         keep=self.schedule.keep_checkpoints, meta=meta)
