@@ -95,8 +95,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "--results hold now, e.g. while the grid runs elsewhere")
     parser.add_argument("--name", default=DEFAULT_NAME,
                         help="the drawing's file names in --out and --results: NAME.md, NAME.csv, NAME.png, "
-                             "NAME.runs.md and NAME.manifest.json (default %(default)s); another name draws a grid that shares cells "
-                             "with the first beside it")
+                             "NAME.runs.md and NAME.manifest.json (default %(default)s); another name draws a grid "
+                             "that shares cells with the first beside it")
     parser.add_argument("--figure", type=Path, help="also copy the figure here (default only <out>/NAME.png)")
     parser.add_argument("--table", type=Path, help="also copy the markdown table here")
 
