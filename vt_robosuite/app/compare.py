@@ -263,17 +263,20 @@ def collect(out: Path, cells: list[Cell]) -> dict:
             continue
         summary = json.loads((run_dir / SUMMARY_FILE).read_text()) if (run_dir / SUMMARY_FILE).is_file() else {}
         run = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
-        checkpoint = {} if summary else _checkpoint_meta(run_dir)
+        # the run's size, machine and code: a finished run's summary records them, an unfinished one's latest
+        # checkpoint too (the commit: of the code that finished the run, or that wrote that checkpoint)
+        recorded = {key: summary.get(key) for key in ("parameters", "hardware", "commit")}
+        if None in recorded.values():
+            meta = _checkpoint_meta(run_dir)
+            recorded = {key: meta.get(key) if value is None else value for key, value in recorded.items()}
         schedule = run.get("schedule") or {}
         facts = {"task": cell.task, "encoder": cell.encoder, "seed": cell.seed, "preset": run.get("preset"),
                  "env_steps": int(float(rows[-1]["env_steps"])), "target_env_steps": schedule.get("total_env_steps"),
                  "curriculum": schedule.get("curriculum"), "demos": schedule.get("demos"),
                  "camera_size": schedule.get("camera_size"), "occlusion": cell.occlusion, "finished": bool(summary),
-                 "parameters": summary.get("parameters") or checkpoint.get("parameters"),
-                 "hardware": summary.get("hardware") or checkpoint.get("hardware"),
+                 "parameters": recorded["parameters"], "hardware": recorded["hardware"],
                  "wall_time_s": float(rows[-1]["wall_time_s"]), "random_success_rate": _random_success(run_dir),
-                 # of the code that finished the run, or that wrote an unfinished one's latest checkpoint
-                 "commit": summary.get("commit") or checkpoint.get("commit")}
+                 "commit": recorded["commit"]}
         results[cell] = _result(rows, facts)
     return results
 

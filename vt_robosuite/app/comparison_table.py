@@ -80,6 +80,13 @@ def random_levels(results: dict) -> dict:
     return {key: float(np.mean(rates)) for key, rates in measured.items()}
 
 
+def conditions(results: dict, tasks: list[str], encoders: list[str], occlusions: list[str]):
+    """(task, encoder, occlusion, its cells with results) in the table's order, for every condition with any."""
+    for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
+        if cells := [c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)]:
+            yield task, encoder, occlusion, cells
+
+
 def table_rows(results: dict, tasks: list[str], encoders: list[str],
                occlusions: list[str] = (DEFAULT_OCCLUSION,)) -> list[dict]:
     """A row per task, encoder and occlusion level with results (``results``: cell -> compare's result; a cell has
@@ -89,10 +96,7 @@ def table_rows(results: dict, tasks: list[str], encoders: list[str],
 
     random = random_levels(results)  # a run that did not record its level takes the others' on the same episodes
     rows = []
-    for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
-        cells = [c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)]
-        if not cells:
-            continue
+    for task, encoder, occlusion, cells in conditions(results, tasks, encoders, occlusions):
         curves = [(results[c]["steps"], results[c]["success"]) for c in cells]
         grid, _ = align_seeds(curves)
         finals = np.array([results[c]["success"][-1] for c in cells])
@@ -138,10 +142,8 @@ def run_rows(results: dict, tasks: list[str], encoders: list[str],
     """A row per run (cell) in the table's order, seeds ascending: the env steps it reached of how many, whether
     it finished, its wall clock while learning (``learning_seconds_per_step``) and the machine that ran it last."""
     rows = []
-    for task, encoder, occlusion in ((t, e, o) for t in tasks for e in encoders for o in occlusions):
-        cells = sorted((c for c in results if (c.task, c.encoder, c.occlusion) == (task, encoder, occlusion)),
-                       key=lambda c: c.seed)
-        for cell in cells:
+    for *_, cells in conditions(results, tasks, encoders, occlusions):
+        for cell in sorted(cells, key=lambda c: c.seed):
             facts = results[cell].get("facts") or {}
             rows.append({"run": cell.name, "env_steps": int(results[cell]["steps"][-1]),
                          "target_env_steps": facts.get("target_env_steps"), "finished": results[cell]["finished"],

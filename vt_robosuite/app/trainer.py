@@ -76,6 +76,9 @@ class Trainer:
         self._ready = False  # see _replay_ready
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         torch.backends.cudnn.benchmark = self.device.startswith("cuda")
+        # the machine and code of this process, recorded with each checkpoint: taken once, since the code that runs
+        # is what was imported at the start, whatever the checkout holds by the time of a save
+        self.process_facts = {"hardware": report.hardware(config.device), "commit": report.source_commit()}
 
     # --- setup / state -------------------------------------------------------------------------------------------
 
@@ -122,8 +125,7 @@ class Trainer:
                 "encoder": self.config.encoder, "seed": self.config.seed,
                 "pretrain_updates": self.counters.pretrain_updates,
                 # what compare reports for an unfinished run: its size, and the machine and code running it
-                "parameters": report.count_parameters(self.slac), "hardware": report.hardware(self.config.device),
-                "commit": report.source_commit()}
+                "parameters": report.count_parameters(self.slac), **self.process_facts}
         try:
             path = ckpt.save_checkpoint(self.run_dir, name, self.slac, self.trainer_state(), self.replay.state_dict(),
                                         keep=self.schedule.keep_checkpoints, meta=meta)
