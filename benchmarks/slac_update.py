@@ -41,7 +41,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "policies"))  # runnable without the workspace install
-from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig
+from vt_slac import ENCODERS, SLAC, SequenceReplay, SlacConfig, constants as C
 from vt_slac.cpu_memory import reuse_freed_memory
 from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.precision import computes_bf16_natively
@@ -143,8 +143,27 @@ def split_run_options(overrides: dict, defaults: tuple[str, str] = ("auto", "nhw
     return precision, layout, rest
 
 
-def build(config: SlacConfig, precision: str, layout: str, action_dim: int, history_len: int) -> SLAC:
-    slac = SLAC(config, action_dim, history_len, precision=precision)
+class PreviousSharedSampling(SLAC):
+    """The shared sampling this project used before the coverage fix, kept here to time it beside the current one:
+    sequences of S + W frames drawn only where all W windows lie inside one episode (S - 1 padding frames), the
+    model step on each sequence's first S + 1 frames, every window in the actor-critic loss. Its cost is what the
+    current sampler is held to (``--against-previous``)."""
+
+    start_padding_of = staticmethod(lambda config: config.seq_len - 1)
+
+    def update(self, replay, generator=None, demos=None):
+        s, w = self.config.seq_len, self.config.ac_windows_per_sequence
+        batch = self.prepare_batch(replay.sample(self.config.model_batch_size, generator, seq_len=s + w - 1))
+        with torch.no_grad():
+            later = self.encode(*(batch[key][:, s + 1:] for key in C.FRAME_KEYS))
+        metrics, features = self._model_step({key: batch[key][:, : s + 1 if key in C.FRAME_KEYS else s]
+                                              for key in C.BATCH_KEYS})
+        return {**metrics, **self._actor_critic_step(batch, torch.cat([features, later], dim=1))}
+
+
+def build(config: SlacConfig, precision: str, layout: str, action_dim: int, history_len: int,
+          kind: type = SLAC) -> SLAC:
+    slac = kind(config, action_dim, history_len, precision=precision)
     if layout == "nchw":
         run_convs_in_nchw(slac)
     return slac
@@ -172,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", type=int, default=0, metavar="N",
                         help="after timing, profile one fast update (torch.profiler) and print its N costliest ops "
                              "by self CPU time, and how many aten ops it ran")
+    parser.add_argument("--against-previous", action="store_true",
+                        help="instead of the plain path, alternate with the previous shared sampling "
+                             "(PreviousSharedSampling: no coverage of short episodes and episode ends) at the same "
+                             "config: the cost the current sampler is held to")
     parser.add_argument("--against", nargs="*", default=None, metavar="FIELD=VALUE",
                         help="instead of the plain path, alternate with the fast path plus these overrides (an A/B "
                              "of one item under the same load), e.g. --against precision=fp32")
@@ -194,26 +217,33 @@ def main(argv: list[str] | None = None) -> int:
           f"{dtype_name} matmul {peak:.0f} GFLOP/s at 11520x384 @ 384x1536 (floor s = an update's GFLOP at that "
           f"rate), {square:.0f} GFLOP/s at 4096^3")
     header = (f"{'encoder':8} {'params':>9} {'MFLOP/fr':>9} {'GFLOP/up':>9} {'floor s':>8} {'fast s':>8} "
-              f"{'cpu s':>7} {'plain s' if args.against is None else 'B s':>8} {'speedup':>8}")
+              f"{'cpu s':>7} {'plain s' if args.against is None and not args.against_previous else 'B s':>8} "
+              f"{'speedup':>8}")
     print(header)
     for name in args.encoders.split(","):
         torch.manual_seed(0)
         fast_cfg = SlacConfig(encoder=name, **overrides)
         paths = {"fast": (fast_cfg, precision, layout)}
-        if args.against is not None:
+        if args.against_previous:
+            paths["previous"] = (fast_cfg, precision, layout, PreviousSharedSampling)
+        elif args.against is not None:
             paths["against"] = (SlacConfig(encoder=name, **{**overrides, **against}), against_precision, against_layout)
         elif not args.no_plain:
             paths["plain"] = (fast_cfg.original_sampling(), "fp32", "nchw")
-        slacs = {k: build(*path, action_dim, history_len) for k, path in paths.items()}
-        replay = random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60)
-        warmups = {key: warm_up(slac, replay, args.warmup, args.max_warmup) for key, slac in slacs.items()}
+        slacs = {k: build(*path[:3], action_dim, history_len, *path[3:]) for k, path in paths.items()}
+        # each path samples a replay padded as it expects (the previous sampling: S - 1 frames)
+        replays = {key: random_replay(fast_cfg, action_dim, history_len, episodes=4, steps=60,
+                                      start_padding=getattr(slac, "start_padding_of", lambda c: None)(fast_cfg))
+                   for key, slac in slacs.items()}
+        replay = replays["fast"]
+        warmups = {key: warm_up(slac, replays[key], args.warmup, args.max_warmup) for key, slac in slacs.items()}
         wall = {k: [] for k in slacs}
         cpu = {k: [] for k in slacs}
         faults = {k: 0 for k in slacs}  # minor page faults in the timed updates: new heap paged in
         for _ in range(args.repeats):
             for key, slac in slacs.items():  # alternate: the same load for both paths
                 t0, c0, f0 = time.perf_counter(), time.process_time(), minor_faults()
-                slac.update(replay)
+                slac.update(replays[key])
                 wall[key].append(time.perf_counter() - t0)
                 cpu[key].append(time.process_time() - c0)
                 faults[key] += minor_faults() - f0
@@ -232,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         row["matmul_dtype"] = dtype_name
         row["matmul_gflops"] = round(peak, 1)
         row["matmul_gflops_4096"] = round(square, 1)
-        other = next((key for key in wall if key != "fast"), None)  # "plain", "against" or none
+        other = next((key for key in wall if key != "fast"), None)  # "plain", "previous", "against" or none
         if other:
             row[f"{other}_update_s"] = round(statistics.median(wall[other]), 4)
             row["speedup"] = round(row[f"{other}_update_s"] / row["update_s"], 2)

@@ -77,13 +77,15 @@ def test_a_missing_or_broken_policy_is_a_usage_error(tmp_path, capsys):
     assert not (tmp_path / "run").exists()
 
 
-def test_with_no_random_collection_the_policy_acts_first_and_updates_wait_for_a_full_window(policy_dir, tmp_path):
+def test_with_no_random_collection_the_policy_acts_first_and_updates_wait_for_a_transition(policy_dir, tmp_path):
     """initial_random_steps=0: the policy's own first steps fill the replay; pre-training and the update rounds
-    start once the replay holds a window as long as an update samples (S + ac_windows_per_sequence = 8 frames)."""
+    start once the replay holds a sequence of S + ac_windows_per_sequence = 8 frames with a window that ends on a
+    transition."""
     run_dir = tmp_path / "act-first"
     assert main(["train", "--task", "ToyReach-v0", "--no-progress", "--threads", "1", "--init", str(policy_dir),
                  "--steps", "20", "--out", str(run_dir),
                  *sets(TRAINING + ["initial_random_steps=0", "pretrain_model_updates=3", "update_every=1"])]) == 0
     counters = json.loads((run_dir / "summary.json").read_text())["counters"]
-    # the replay's start padding (S - 1 = 3 zero frames) and the reset frame: a window of 8 after 4 steps
-    assert counters["pretrain_updates"] == 3 and counters["actor_critic_updates"] == 20 - 4 + 1
+    # the replay's start padding (S + W - 2 = 6 zero frames), the reset frame and the first transition: a sequence
+    # of 8 frames whose first window ends on a transition, after the first step
+    assert counters["pretrain_updates"] == 3 and counters["actor_critic_updates"] == 20

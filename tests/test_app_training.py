@@ -195,8 +195,8 @@ def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
     # lazy), and then no episode is open.
     open_episode = int(loaded.replay_state["current_step"]) >= 0
     started = counters["episodes"] + open_episode
-    assert loaded.replay_state["start_padding"] == 3
-    assert loaded.replay_state["size"] == counters["env_steps"] + started * (1 + 3)
+    assert loaded.replay_state["start_padding"] == 6  # S + W - 2 (seq_len 4, ac_windows_per_sequence 4)
+    assert loaded.replay_state["size"] == counters["env_steps"] + started * (1 + 6)
 
 
 def test_wandb_logs_offline_and_a_resume_continues_the_same_wandb_run(tmp_path, monkeypatch, wandb_service_stopped):
@@ -375,9 +375,9 @@ def test_expert_demos_fill_a_replay_of_their_own_that_a_resume_restores(tmp_path
     assert main([*base, *door, "--out", str(run_dir), "--steps", "60"]) == 0
     first = ckpt.load_checkpoint(run_dir)
     demos = first.trainer_state["demos"]
-    assert demos is not None and demos["start_padding"] == 3
-    steps = int((demos["episode_step"] >= 3).sum()) - 2  # frames after the padding, less the two reset frames
-    assert demos["size"] == demos["capacity"] == steps + 2 * (1 + 3)
+    assert demos is not None and demos["start_padding"] == 6
+    steps = int((demos["episode_step"] >= 6).sum()) - 2  # frames after the padding, less the two reset frames
+    assert demos["size"] == demos["capacity"] == steps + 2 * (1 + 6)
     assert first.replay_state["capacity"] == 120  # the online replay, apart
     assert main(["train", "--no-progress", "--threads", "1", "--resume", str(run_dir), "--steps", "100"]) == 0
     resumed = ckpt.load_checkpoint(run_dir).trainer_state["demos"]

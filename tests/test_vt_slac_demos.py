@@ -27,7 +27,7 @@ def test_batches_mix_demo_and_online_sequences_at_the_configured_share(fraction)
     online = random_replay(config, A, K, episodes=6, steps=12)
     online.actions[:] = -0.5
     demos = _demo_replay(config, 0.5)
-    batch = slac.sample(online, 8, torch.Generator().manual_seed(0), seq_len=config.seq_len + 1, demos=demos)
+    batch = slac.sample(online, 8, torch.Generator().manual_seed(0), demos=demos, windows=2)
     from_demos = (batch[C.ACTIONS][:, :, 0] == 0.5).all(1)
     assert torch.equal(from_demos, batch[C.IS_DEMO])
     assert int(from_demos.sum()) == round(fraction * 8)

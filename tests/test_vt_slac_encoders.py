@@ -46,7 +46,8 @@ def test_vtt_tokens_at_84():
 @pytest.mark.parametrize("name", ENCODERS)
 def test_negatives_agree_with_forward_on_the_positive_pairs(name):
     config = tiny_config(encoder=name)
-    encoder = make_encoder(name, config, K).eval()  # eval: PoE uses its mean, so both passes are deterministic
+    encoder = make_encoder(name, config, K)
+    encoder.sample_features = False  # PoE uses its mean, so both passes are deterministic
     images, wrench, history = _inputs(3, 2, config.image_size, torch.Generator().manual_seed(0))
     source = torch.tensor([1, 2])
     with torch.no_grad():

@@ -6,10 +6,10 @@
   rtol 1e-4; the weights and their optimizer state stay contiguous.
 - ac_windows_per_sequence (encode each frame once, cut the windows afterwards): identical to feeding the windows
   one by one: rtol 1e-4.
-- ac_windows_from_model_batch (the actor-critic step reuses the model batch's features): identical to
-  re-encoding the same frames with the encoder as it was *before* the model step (the one difference from
-  sampling a fresh batch after the model step, besides the windows being drawn from the model batch's
-  sequences): rtol 1e-4.
+- ac_windows_from_model_batch (the actor-critic step reuses the model windows' features and encodes the other
+  frames of their sequences once, without gradient): identical to re-encoding the same frames with the encoder as
+  it was *before* the model step (the one difference from sampling a fresh batch after the model step, besides
+  the windows being drawn from the model batch's sequences): rtol 1e-4.
 - fused Adam (torch's fused kernel, always on): the same weights as the per-tensor Adam after two updates:
   rtol 1e-4.
 - VTT's attention written out on CPU (softmax(q k^T / sqrt(d)) v instead of scaled_dot_product_attention): the
@@ -30,7 +30,7 @@ import pytest
 import torch
 
 from vt_slac import ENCODERS, SLAC, constants as C
-from vt_slac.algorithm import windows
+from vt_slac.algorithm import model_windows, windows
 from vt_slac.encoders import vtt
 from vt_slac.encoders.base import run_convs_in_nchw
 from vt_slac.encoders.vtt import explicit_attention
@@ -53,7 +53,7 @@ def _pair(fast_precision: str = "fp32", plain_precision: str = "fp32", **common)
 
 
 def _features(slac, batch):
-    slac.eval()  # PoE: the mean, not a sample
+    slac.encoder.sample_features = False  # PoE: the mean, not a sample (other encoders have no such switch)
     with torch.no_grad():
         return slac.encode(batch[C.IMAGES], batch[C.WRENCH], batch[C.WRENCH_HISTORY])
 
@@ -156,11 +156,12 @@ def test_actor_critic_windows_from_the_model_batch_equal_pre_step_encoder_featur
     torch.manual_seed(5)
     fast_metrics = fast.update(replay, generator=torch.Generator().manual_seed(9))
 
-    chunk = replay.sample(cfg.model_batch_size, torch.Generator().manual_seed(9),
-                          seq_len=cfg.seq_len + cfg.ac_windows_per_sequence - 1)
+    chunk = ref.prepare_batch(ref.sample(replay, cfg.model_batch_size, torch.Generator().manual_seed(9),
+                                         windows=cfg.ac_windows_per_sequence))
+    model_batch, _ = model_windows(chunk, cfg.seq_len)
     torch.manual_seed(5)
     before = copy.deepcopy(ref.encoder)  # the encoder as it was before the model step
-    ref_metrics = ref.update_model(chunk)
+    ref_metrics = ref.update_model(model_batch)
     with torch.no_grad():
         features = before(chunk[C.IMAGES].float() / 255, chunk[C.WRENCH], chunk[C.WRENCH_HISTORY])[0]
     ref_metrics.update(ref.update_actor_critic(chunk, features=features))

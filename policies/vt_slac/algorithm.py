@@ -1,11 +1,14 @@
 """SLAC (Lee et al. 2019) around any visuo-tactile encoder: the losses, the update steps and acting, top to bottom.
 
 One update (``SLAC.update``):
-1. model step: encode the S+1 frames of ``model_batch_size`` windows, filter the latents with the posterior,
-   loss = KL(posterior z1 || prior z1) + image NLL + reward NLL + alignment BCE + contact BCE, one Adam step on
-   encoder + latent model;
+1. model step: encode the S+1 frames of up to ``model_batch_size`` windows, filter the latents with the
+   posterior, loss = KL(posterior z1 || prior z1) + image NLL + reward NLL + alignment BCE + contact BCE, one Adam
+   step on encoder + latent model;
 2. actor-critic step on ``ac_batch_size`` windows: features (no gradient by default), posterior latents z_{S-1},
    z_S, then SAC: twin-critic TD loss with target critics, actor loss, entropy temperature loss, Polyak averaging.
+
+Every window of both steps ends on a stored transition drawn uniformly, as in the reference's buffer
+(``SequenceReplay``'s docstring says how shared sequences keep that).
 
 ``model_losses`` gives the model loss without stepping, for a caller whose own optimizer takes the model step (the
 LeRobot policy, which then calls ``update_actor_critic``: the same rule). A batch is validated once, where it
@@ -39,6 +42,25 @@ def windows(x: torch.Tensor, length: int) -> torch.Tensor:
     """(B, T, ...) -> (B * (T - length + 1), length, ...): every window of ``length`` consecutive steps."""
     w = x.unfold(1, length, 1)  # (B, W, ..., length)
     return w.movedim(-1, 2).flatten(0, 1)
+
+
+def model_windows(batch: dict, seq_len: int) -> tuple[dict, torch.Tensor]:
+    """A prepared batch of sequences with ``model_window`` and ``window_valid`` -> (the model batch: the S + 1
+    frames and S transitions of each sequence's model window, for the sequences where it is valid; (B, T) bool,
+    which frames of the batch those are)."""
+    b, t = batch[C.IMAGES].shape[:2]
+    start = batch[C.MODEL_WINDOW]
+    rows = torch.arange(b, device=start.device)
+    keep = batch[C.WINDOW_VALID][rows, start]
+    frame_index = start[:, None] + torch.arange(seq_len + 1, device=start.device)  # (B, S+1)
+    in_model = torch.zeros((b, t), dtype=torch.bool, device=start.device)
+    in_model[rows[:, None], frame_index] = keep[:, None]
+    kept_rows, kept_frames = rows[keep][:, None], frame_index[keep]
+    out = {key: batch[key][kept_rows, kept_frames] for key in C.FRAME_KEYS}
+    out.update({key: batch[key][kept_rows, kept_frames[:, :-1]] for key in C.TRANSITION_KEYS})
+    if C.IS_DEMO in batch:
+        out[C.IS_DEMO] = batch[C.IS_DEMO][keep]
+    return out, in_model
 
 
 @contextlib.contextmanager
@@ -129,6 +151,15 @@ class SLAC(nn.Module):
                        self.config.seq_len + 1)
         out = {k: batch[k].to(self.device, non_blocking=True) for k in C.BATCH_KEYS}
         out[C.DONES] = out[C.DONES].float()
+        if C.WINDOW_VALID in batch:
+            b, t = out[C.IMAGES].shape[:2]
+            shape = (b, t - self.config.seq_len)
+            valid = batch[C.WINDOW_VALID]
+            if not isinstance(valid, torch.Tensor) or tuple(valid.shape) != shape:
+                raise ValueError(f"batch['window_valid'] must be a {shape} tensor (a flag per window of S + 1 frames)")
+            out[C.WINDOW_VALID] = valid.to(self.device).bool()
+            if C.MODEL_WINDOW in batch:
+                out[C.MODEL_WINDOW] = batch[C.MODEL_WINDOW].to(self.device).long()
         if C.IS_DEMO in batch:
             is_demo = batch[C.IS_DEMO]
             if not isinstance(is_demo, torch.Tensor) or tuple(is_demo.shape) != tuple(out[C.IMAGES].shape[:1]):
@@ -137,15 +168,21 @@ class SLAC(nn.Module):
         return out
 
     def sample(self, replay: SequenceReplay, batch_size: int, generator: torch.Generator | None = None,
-               seq_len: int | None = None, demos: SequenceReplay | None = None) -> dict:
-        """``batch_size`` sequences from ``replay``; with ``demos``, ``round(demo_fraction * batch_size)`` of them
-        (at least one) from the demo replay instead, first, flagged in ``batch['is_demo']``."""
+               demos: SequenceReplay | None = None, windows: int = 1) -> dict:
+        """The one place batches are drawn for SLAC. ``windows`` = 1: ``batch_size`` independent windows of S + 1
+        frames; W > 1: ``batch_size`` sequences of S + W frames with ``window_valid`` and ``model_window``
+        (``SequenceReplay.sample_sequences``). With ``demos``, ``round(demo_fraction * batch_size)`` of them (at
+        least one) come from the demo replay instead, first, flagged in ``batch['is_demo']``."""
+        def draw(source: SequenceReplay, n: int) -> dict:
+            if windows == 1:
+                return source.sample(n, generator)
+            return source.sample_sequences(n, windows, generator)
+
         if demos is None:
-            return replay.sample(batch_size, generator, seq_len=seq_len)
+            return draw(replay, batch_size)
         n_demo = min(batch_size - 1, max(1, round(self.config.demo_fraction * batch_size)))
-        parts = (demos.sample(n_demo, generator, seq_len=seq_len),
-                 replay.sample(batch_size - n_demo, generator, seq_len=seq_len))
-        batch = {key: torch.cat([part[key] for part in parts]) for key in C.BATCH_KEYS}
+        parts = (draw(demos, n_demo), draw(replay, batch_size - n_demo))
+        batch = {key: torch.cat([part[key] for part in parts]) for key in parts[0]}
         batch[C.IS_DEMO] = torch.arange(batch_size) < n_demo
         return batch
 
@@ -216,21 +253,27 @@ class SLAC(nn.Module):
                              f"{(*batch[C.IMAGES].shape[:2], cfg.feature_dim)}")
         feats = windows(features, s + 1)  # (N, S+1, D)
         acts = windows(batch[C.ACTIONS], s)  # (N, S, A)
+        reward, done = windows(batch[C.REWARDS], s)[:, -1], windows(batch[C.DONES], s)[:, -1]  # the last transition
+        is_demo = batch.get(C.IS_DEMO)
+        if is_demo is not None:  # (N,): each sequence's windows follow one another, as ``windows`` cuts them
+            is_demo = is_demo.repeat_interleave(feats.shape[0] // is_demo.shape[0])
+        if C.WINDOW_VALID in batch:  # only the windows that end on a transition enter the losses
+            keep = batch[C.WINDOW_VALID].flatten()
+            feats, acts, reward, done = feats[keep], acts[keep], reward[keep], done[keep]
+            is_demo = None if is_demo is None else is_demo[keep]
         # With critic_grad_to_encoder the TD loss reaches the encoder through the posterior, but the posterior's own
         # weights belong to the model loss: frozen here so that no stray gradient lands on them.
         with torch.set_grad_enabled(cfg.critic_grad_to_encoder), frozen(self.latent):
             _, _, z1, z2 = self.latent.posterior(feats, acts)
         z = torch.cat([z1, z2], dim=-1)
-        is_demo = batch.get(C.IS_DEMO)
         return {
-            # (N,) which windows are demonstrations (each sequence's windows follow one another, as ``windows`` cuts)
-            "is_demo": None if is_demo is None else is_demo.repeat_interleave(feats.shape[0] // is_demo.shape[0]),
+            "is_demo": is_demo,  # (N,) which windows are demonstrations
             "feats": feats.detach(),  # the actor never trains the encoder
             "acts": acts,
             "z_now": z[:, -2] if cfg.critic_grad_to_encoder else z[:, -2].detach(),
             "z_next": z[:, -1].detach(),
-            "reward": windows(batch[C.REWARDS], s)[:, -1],  # (N, 1): the last transition of each window
-            "done": windows(batch[C.DONES], s)[:, -1],
+            "reward": reward,  # (N, 1): the last transition of each window
+            "done": done,
         }
 
     def _critic_loss(self, x: dict) -> tuple[torch.Tensor, torch.Tensor]:
@@ -276,22 +319,31 @@ class SLAC(nn.Module):
                demos: SequenceReplay | None = None) -> dict[str, float]:
         """One model step, then one actor-critic step, on batches sampled from ``replay`` (and ``demos``, see
         ``sample``) as the config says (``ac_windows_per_sequence``, ``ac_windows_from_model_batch``)."""
-        cfg, s, w = self.config, self.config.seq_len, self.config.ac_windows_per_sequence
+        cfg, w = self.config, self.config.ac_windows_per_sequence
         if not cfg.samples_one_batch:  # a model batch, then an actor-critic batch of its own
             metrics = self.update_model(self.sample(replay, cfg.model_batch_size, generator, demos=demos))
-            ac_batch = self.sample(replay, cfg.ac_batch_size // w, generator, seq_len=s + w - 1, demos=demos)
+            ac_batch = self.sample(replay, cfg.ac_batch_size // w, generator, demos=demos, windows=w)
             return {**metrics, **self.update_actor_critic(ac_batch)}
-        batch = self.prepare_batch(self.sample(replay, cfg.model_batch_size, generator, seq_len=s + w - 1,
-                                               demos=demos))
+        for _ in range(100):  # the alignment negatives need two model windows (nearly always there are more)
+            batch = self.prepare_batch(self.sample(replay, cfg.model_batch_size, generator, demos=demos, windows=w))
+            model_batch, in_model = model_windows(batch, cfg.seq_len)
+            if model_batch[C.IMAGES].shape[0] >= 2:
+                break
+        else:
+            raise RuntimeError("SLAC.update: 100 batches in a row held fewer than 2 valid model windows")
         # the actor-critic step reads every frame's features as the encoder gives them before the model step: the
-        # model pass's for the first S+1 frames, one no-grad pass for the rest. With critic_grad_to_encoder the
-        # critic needs features with gradient and encodes the frames itself, after the model step.
+        # model pass's for the model windows' frames, one no-grad pass for the rest. With critic_grad_to_encoder
+        # the critic needs features with gradient and encodes the frames itself, after the model step.
         reuse = not cfg.critic_grad_to_encoder
         if reuse:
-            with torch.no_grad():
-                later = self.encode(*(batch[key][:, s + 1:] for key in C.FRAME_KEYS))
-        metrics, features = self._model_step(batch)
-        features = torch.cat([features, later], dim=1) if reuse else None
+            with torch.no_grad():  # the encoder is per frame: the other frames go through as one flat batch
+                rest = self.encode(*(batch[key][~in_model].unsqueeze(1) for key in C.FRAME_KEYS))[:, 0]
+        metrics, model_features = self._model_step(model_batch)
+        features = None
+        if reuse:
+            features = rest.new_empty((*in_model.shape, rest.shape[-1]))
+            features[in_model] = model_features.flatten(0, 1)
+            features[~in_model] = rest
         return {**metrics, **self._actor_critic_step(batch, features)}
 
     def update_model(self, batch: dict) -> dict[str, float]:
@@ -325,7 +377,9 @@ class SLAC(nn.Module):
         self.soft_update_targets()
         self.num_updates += 1
         values = {"critic_loss": critic_loss, "actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha,
-                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean(), "bc": bc}
+                  "q": q1.mean(), "entropy": -log_pi.mean(), "reward": x["reward"].mean(), "bc": bc,
+                  # the share of the critic's targets that end an episode (a success, or a task's failure)
+                  "terminal_fraction": x["done"].mean()}
         return {f"ac/{k}": float(v.detach()) for k, v in values.items()}
 
     @torch.no_grad()
@@ -349,6 +403,18 @@ class SLAC(nn.Module):
     def act(self, history: ObservationHistory, deterministic: bool = False) -> np.ndarray:
         """An action in [-1, 1]^A from the last S frames and S-1 actions."""
         return self.act_batch([history], deterministic)[0]
+
+    @torch.no_grad()
+    def start_value(self, history: ObservationHistory, action: np.ndarray) -> float:
+        """min Q(z, a) of the critics at the latent the posterior filters from ``history`` (its last frame's),
+        for ``action``: right after a reset, the discounted return the critics expect the episode to bring, to
+        set beside the one received (an overestimating or collapsed critic shows there first)."""
+        x = {k: torch.from_numpy(v[None]).to(self.device) for k, v in history.arrays().items()}
+        features = self.encode(x[C.IMAGES], x[C.WRENCH], x[C.WRENCH_HISTORY])
+        _, _, z1, z2 = self.latent.posterior(features, x[C.ACTIONS])
+        z = torch.cat([z1, z2], dim=-1)[:, -1]
+        a = torch.as_tensor(np.asarray(action, dtype=np.float32)[None], device=self.device)
+        return float(torch.min(*self.critic(z, a)))
 
     @torch.no_grad()
     def act_batch(self, histories: list[ObservationHistory], deterministic: bool = False) -> np.ndarray:

@@ -79,15 +79,18 @@ class SlacConfig:
     # --- sampling of the actor-critic batch -----------------------------------------------------------------
     # The actor-critic batch of ac_batch_size windows of S + 1 frames is cut from ac_batch_size //
     # ac_windows_per_sequence sampled sequences of S + ac_windows_per_sequence frames: each sequence gives its
-    # ac_windows_per_sequence overlapping windows, and every distinct frame is encoded once. 1 = ac_batch_size
-    # independent windows (the original SLAC). Windows of one sequence are correlated, so this changes the
-    # sampling, not only the cost.
+    # ac_windows_per_sequence overlapping windows, and every distinct frame is encoded once. Windows that run into
+    # an episode's padding are masked (``SequenceReplay.sample_sequences``), so every stored transition is as likely
+    # a critic target as with independent windows. 1 = ac_batch_size independent windows (the original SLAC).
+    # Windows of one sequence are correlated, so this changes the sampling, not only the cost.
     ac_windows_per_sequence: int = 8
-    # True: one sampled batch feeds both steps of an update. The model step trains on the first S + 1 frames of
-    # model_batch_size sequences of S + ac_windows_per_sequence frames; the actor-critic step takes all windows of
-    # the same sequences, with the features the encoder gave them before the model step (no second encoding).
-    # False: the actor-critic batch is sampled on its own after the model step (the original SLAC). Needs
-    # ac_batch_size == model_batch_size * ac_windows_per_sequence when ac_windows_per_sequence > 1.
+    # True: one sampled batch feeds both steps of an update. The model step trains on one uniformly drawn window
+    # of S + 1 frames of each of the model_batch_size sequences (where that window ends on a transition: each
+    # transition is then as likely to end a model window as in the original's model batch); the actor-critic step
+    # takes all valid windows of the same sequences, with the features the encoder gave them before the model step
+    # (no second encoding). False: the actor-critic batch is sampled on its own after the model step (the
+    # original SLAC). Needs ac_batch_size == model_batch_size * ac_windows_per_sequence when
+    # ac_windows_per_sequence > 1.
     ac_windows_from_model_batch: bool = True
 
     # --- demonstrations (not in the paper: SLAC learned from its own experience only) -------------------------
@@ -176,10 +179,10 @@ class SlacConfig:
     @property
     def replay_start_padding(self) -> int:
         """Zero frames the replay writes before each episode's reset frame (``SequenceReplay.start_padding``):
-        S - 1, as many as pad the actor's input at an episode's first step. A model window then fits any episode
-        of one transition or more; a shared sequence of S + ac_windows_per_sequence frames, any episode of
-        ac_windows_per_sequence transitions or more."""
-        return self.seq_len - 1
+        S + ac_windows_per_sequence - 2, so that the first transition of an episode can end every window of a
+        sampled sequence (S - 1 with independent windows: as many as pad the actor's input at an episode's first
+        step, and no window holds more of them than that)."""
+        return self.seq_len + self.ac_windows_per_sequence - 2
 
     def original_sampling(self) -> "SlacConfig":
         """The same hyperparameters with the original SLAC's sampling: independent actor-critic windows, sampled

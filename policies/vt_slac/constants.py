@@ -19,6 +19,11 @@ DONES = "dones"
 
 #: optional: (B,) bool, True for a sequence drawn from the demonstrations (behaviour cloning applies to its windows)
 IS_DEMO = "is_demo"
+#: optional, with sequences of S + W frames (``SequenceReplay.sample_sequences``): (B, W) bool, window k (frames
+#: k..k+S) ends on a stored transition; windows that do not are left out of every loss
+WINDOW_VALID = "window_valid"
+#: optional, with ``WINDOW_VALID``: (B,) long, the window of each sequence the model step trains on (where valid)
+MODEL_WINDOW = "model_window"
 
 FRAME_KEYS = (IMAGES, WRENCH, WRENCH_HISTORY)
 TRANSITION_KEYS = (ACTIONS, REWARDS, DONES)

@@ -12,6 +12,21 @@ reset frame). A window of T frames starting at slot ``j`` is valid iff it does n
 actor on the input it acts from, and an episode shorter than a window (a success after a few steps) still gives
 windows, its last reward included. A window's first ``seq_len + 1`` frames hold at most ``seq_len - 1`` of them
 (as many as the actor ever sees): the reset frame and its first transition are always real.
+
+Two ways to draw (both give every stored transition the same chance to end a window, as the reference SLAC's
+buffer does, where each transition is stored as the last step of its own zero-padded window):
+
+- ``sample``: independent windows of S + 1 frames, uniformly among those that end on a transition.
+- ``sample_sequences``: sequences of S + W frames, each holding W overlapping windows of S + 1 frames (so that
+  a frame shared by W windows is encoded once). A sequence may run into padding on either side of its episode:
+  ``window_valid`` (B, W) says which of its windows end on a transition; the others are masked out of every loss.
+  Sequence starts are uniform among those with at least one valid window, and the replay writes
+  ``start_padding = S + W - 2`` zero frames before each reset frame (``SlacConfig.replay_start_padding``), so every
+  transition ends window k of exactly one start for each k: all transitions are equally likely targets, those of
+  an episode shorter than W included, and the last W - 1 transitions of every episode too. After an episode's last
+  frame a sequence reads the next episode's zero padding. ``model_window`` (B,) is one of the W windows of each
+  sequence drawn uniformly: where it is valid (a transition uniformly drawn, as the reference's model batch), it
+  is the sequence's model window.
 """
 
 from __future__ import annotations
@@ -176,19 +191,62 @@ class SequenceReplay:
         valid ones, as the batch dict of ``vt_slac.constants``."""
         frames = (self.seq_len if seq_len is None else int(seq_len)) + 1
         generator = self._generator if generator is None else generator
-        starts = np.empty((0,), dtype=np.int64)
-        if self._size >= frames:
-            high = self._size - frames + 1
-            for _ in range(64):  # rejection sampling, vectorised; episodes >> windows accept most candidates
-                candidates = torch.randint(high, (2 * batch_size + 8,), generator=generator).numpy()
-                starts = np.concatenate([starts, candidates[self._valid(candidates, frames)]])
-                if starts.shape[0] >= batch_size:
-                    break
+        starts = self._draw_starts(batch_size, frames, generator, lambda c: self._valid(c, frames))
         if starts.shape[0] < batch_size:
             raise RuntimeError(
                 f"SequenceReplay.sample: {self.num_valid_starts(frames)} valid windows of {frames} frames among "
                 f"{self._size} stored steps; collect more (episodes need >= {frames} frames)")
-        first = (self._oldest() + starts[:batch_size]) % self.capacity
+        return self._gather(starts[:batch_size], frames)
+
+    def window_valid(self, logical_starts: np.ndarray, windows: int) -> np.ndarray:
+        """(N, W) bool: window k of the sequence of S + W frames starting at each logical index ends on a
+        transition (not on padding, nor on a reset frame) and lies inside one episode."""
+        first = (self._oldest() + logical_starts[:, None] + np.arange(windows)) % self.capacity
+        last = (first + self.seq_len) % self.capacity
+        step_last = self.episode_step[last]
+        return (step_last - self.episode_step[first] == self.seq_len) & (step_last > self.start_padding)
+
+    def num_sequence_starts(self, windows: int) -> int:
+        """How many sequences of S + ``windows`` frames hold at least one valid window now (O(size))."""
+        frames = self.seq_len + windows
+        if self._size < frames:
+            return 0
+        return int(self.window_valid(np.arange(self._size - frames + 1), windows).any(1).sum())
+
+    def sample_sequences(self, batch_size: int, windows: int,
+                         generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        """``batch_size`` sequences of S + ``windows`` frames, uniformly among those with a valid window, with
+        ``window_valid`` (B, W) and a uniformly drawn ``model_window`` (B,) (the module docstring says why)."""
+        if isinstance(windows, bool) or not isinstance(windows, (int, np.integer)) or windows < 1:
+            raise ValueError(f"sample_sequences windows={windows!r}: expected a positive int")
+        frames = self.seq_len + int(windows)
+        generator = self._generator if generator is None else generator
+        starts = self._draw_starts(batch_size, frames, generator, lambda c: self.window_valid(c, windows).any(1))
+        if starts.shape[0] < batch_size:
+            raise RuntimeError(
+                f"SequenceReplay.sample_sequences: {self.num_sequence_starts(windows)} sequences of {frames} frames "
+                f"with a window that ends on a transition, among {self._size} stored steps; collect more")
+        starts = starts[:batch_size]
+        batch = self._gather(starts, frames)
+        batch[C.WINDOW_VALID] = torch.from_numpy(self.window_valid(starts, windows))
+        batch[C.MODEL_WINDOW] = torch.randint(windows, (batch_size,), generator=generator)
+        return batch
+
+    def _draw_starts(self, batch_size: int, frames: int, generator: torch.Generator, accept) -> np.ndarray:
+        """Logical start indices drawn uniformly, kept where ``accept`` says (rejection sampling, vectorised;
+        episodes much longer than a window accept most candidates)."""
+        starts = np.empty((0,), dtype=np.int64)
+        if self._size >= frames:
+            high = self._size - frames + 1
+            for _ in range(64):
+                candidates = torch.randint(high, (2 * batch_size + 8,), generator=generator).numpy()
+                starts = np.concatenate([starts, candidates[accept(candidates)]])
+                if starts.shape[0] >= batch_size:
+                    break
+        return starts
+
+    def _gather(self, starts: np.ndarray, frames: int) -> dict[str, torch.Tensor]:
+        first = (self._oldest() + starts) % self.capacity
         index = (first[:, None] + np.arange(frames)) % self.capacity  # (B, T)
         nxt = index[:, 1:]
         return {

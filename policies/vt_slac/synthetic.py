@@ -39,12 +39,14 @@ def random_batch(config: SlacConfig, batch_size: int, action_dim: int, wrench_hi
 
 
 def random_replay(config: SlacConfig, action_dim: int, wrench_history_len: int, episodes: int, steps: int,
-                  seed: int = 0, force_scale: float = 20.0) -> SequenceReplay:
+                  seed: int = 0, force_scale: float = 20.0, start_padding: int | None = None) -> SequenceReplay:
     """A SequenceReplay holding ``episodes`` episodes of ``steps`` random transitions (random pixels, wrench,
-    actions and rewards), sized to fit them exactly."""
+    actions and rewards), padded as the config's replay is (``replay_start_padding``, unless ``start_padding``
+    says otherwise), sized to fit them exactly."""
     size = config.image_size
-    replay = SequenceReplay(episodes * (steps + 1), (3, size, size), action_dim, wrench_history_len,
-                            config.seq_len, seed=seed)
+    padding = config.replay_start_padding if start_padding is None else start_padding
+    replay = SequenceReplay(episodes * (steps + 1 + padding), (3, size, size), action_dim, wrench_history_len,
+                            config.seq_len, seed=seed, start_padding=padding)
     rng = np.random.default_rng(seed)
 
     def obs() -> dict:

@@ -8,12 +8,18 @@ from pathlib import Path
 
 EVAL_CSV = "metrics.csv"  # one row per evaluation: the learning curve
 TRAIN_CSV = "train_episodes.csv"  # one row per training episode, with the latest losses
+# an evaluation's row: the deterministic policy (the curve), the sampled one on the same seeds, the training
+# episodes since the previous evaluation, the critics' value of the first action against the discounted return
+# received, and the learner's state (docs/training.md, "Reading a run's diagnostics")
 EVAL_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates", "wall_time_s",
-                "eval_success_rate", "eval_return_mean", "eval_return_std", "eval_score", "eval_episodes")
+                "eval_success_rate", "eval_return_mean", "eval_return_std", "eval_score", "eval_episodes",
+                "stochastic_success_rate", "stochastic_return_mean", "stochastic_episodes",
+                "train_success_rate", "train_episodes", "start_q", "start_return",
+                "alpha", "entropy", "critic_loss", "q", "terminal_fraction")
 TRAIN_COLUMNS = ("env_steps", "episodes", "model_updates", "actor_critic_updates", "wall_time_s",
                  "episode_return", "episode_success", "episode_length", "phase",
                  "model_loss", "kl", "image_nll", "reward_nll", "alignment", "contact", "critic_loss", "actor_loss",
-                 "alpha", "entropy", "q")
+                 "alpha", "entropy", "q", "terminal_fraction")
 
 
 class CsvLog:
@@ -89,14 +95,23 @@ class RunLogger:
         if self.wandb is not None:
             self.wandb.log({f"{prefix}/{k}": v for k, v in numeric.items()}, step=step)
 
-    def evaluation(self, counters: dict, summary) -> None:
-        """One evaluation (a ``rollout.EvalSummary``) at ``counters``: its row of the curve and its scalars, flushed
-        at once."""
-        self.eval_csv.append({**counters, "eval_success_rate": summary.success_rate,
-                              "eval_return_mean": summary.return_mean, "eval_return_std": summary.return_std,
-                              "eval_score": summary.score, "eval_episodes": summary.episodes})
-        self.scalars("eval", {"success_rate": summary.success_rate, "return_mean": summary.return_mean,
-                              "score": summary.score}, counters["env_steps"])
+    def evaluation(self, counters: dict, evaluation, losses: dict) -> None:
+        """One evaluation (a ``rollout.Evaluation``) at ``counters``, with the latest losses: its row of the curve
+        and its scalars, flushed at once."""
+        shown, sampled = evaluation.deterministic, evaluation.stochastic
+        interval = counters.get("interval_episodes", 0)
+        row = {**counters, **losses, "eval_success_rate": shown.success_rate, "eval_return_mean": shown.return_mean,
+               "eval_return_std": shown.return_std, "eval_score": shown.score, "eval_episodes": shown.episodes,
+               "start_q": evaluation.start_q, "start_return": evaluation.start_return, "train_episodes": interval,
+               "train_success_rate": counters["interval_successes"] / interval if interval else None}
+        if sampled is not None:
+            row.update(stochastic_success_rate=sampled.success_rate, stochastic_return_mean=sampled.return_mean,
+                       stochastic_episodes=sampled.episodes)
+        self.eval_csv.append(row)
+        scalars = evaluation.scalars()
+        if row["train_success_rate"] is not None:
+            scalars["train_success_rate"] = row["train_success_rate"]
+        self.scalars("eval", scalars, counters["env_steps"])
         self.flush()
 
     def episode(self, counters: dict, episode_return: float, success: bool, length: int, phase: str,

@@ -31,6 +31,11 @@ def plot_run_curve(rows: list[dict], baseline: dict | None, path: Path, title: s
     ax_s.plot(steps, success, "o-", color="C0", label="SLAC (deterministic actor)")
     ax_r.plot(steps, returns, "o-", color="C0", label="SLAC (deterministic actor)")
     ax_r.fill_between(steps, returns - spread, returns + spread, color="C0", alpha=0.2)
+    for column, style, color, label in (("stochastic_success_rate", "s--", "C1", "SLAC (sampled actions, same seeds)"),
+                                        ("train_success_rate", "^:", "C2", "training episodes since the last eval")):
+        points = [(float(r["env_steps"]), float(r[column])) for r in rows if r.get(column) not in (None, "")]
+        if points:
+            ax_s.plot(*zip(*points), style, color=color, ms=4, label=label)
     if train_rows:
         train_steps = np.array([float(r["env_steps"]) for r in train_rows])
         train_returns = np.array([float(r["episode_return"]) for r in train_rows])

@@ -16,8 +16,12 @@ class Episode:
     episode_return: float
     success: bool  # `info["is_success"]` at any step of the episode
     length: int
+    rewards: list = field(default_factory=list, repr=False)
     frames: list = field(default_factory=list, repr=False)
     wrenches: list = field(default_factory=list, repr=False)
+
+    def discounted_return(self, gamma: float) -> float:
+        return float(sum(r * gamma ** t for t, r in enumerate(self.rewards)))
 
 
 @dataclass
@@ -67,6 +71,7 @@ def run_episode(env, seed: int | None, policy=None, record: bool = False, action
             action = policy(history)
         obs, reward, terminated, truncated, info = env.step(action)
         episode.episode_return += float(reward)
+        episode.rewards.append(float(reward))
         episode.length += 1
         episode.success |= bool(info.get("is_success", False))
         if history is not None:
@@ -84,20 +89,27 @@ def _record(env, obs, episode: Episode) -> None:
 
 
 class SlacActor:
-    """SLAC's actor as a callable policy of the observation history: its mean action (``deterministic``, for
-    evaluation) or a sample (for collecting)."""
+    """SLAC's actor as a callable policy of the observation history: its mean action (``deterministic``) or a
+    sample (as it collects). With ``start_values`` (a list), each episode's first action also appends the critics'
+    value of it there (``SLAC.start_value``)."""
 
-    def __init__(self, slac, deterministic: bool = True):
-        self.slac, self.deterministic = slac, deterministic
+    def __init__(self, slac, deterministic: bool = True, start_values: list | None = None):
+        self.slac, self.deterministic, self.start_values = slac, deterministic, start_values
+        self._first_step = False
 
     def new_history(self):
+        self._first_step = True
         return make_history(self.slac)
 
     def __call__(self, history) -> np.ndarray:
         import torch
 
         with torch.no_grad():
-            return np.asarray(self.slac.act(history, self.deterministic), dtype=np.float32)
+            action = np.asarray(self.slac.act(history, self.deterministic), dtype=np.float32)
+            if self.start_values is not None and self._first_step:
+                self.start_values.append(self.slac.start_value(history, action))
+        self._first_step = False
+        return action
 
 
 def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, occlusion: str | None = None):
@@ -119,14 +131,47 @@ def record_episode_video(slac, task: str, seed: int, path, *, camera_size: int, 
     return episode, write_video(compose_frames(episode.frames, episode.wrenches, fps, captions), path, fps)
 
 
-def evaluate(env, slac, episodes: int, base_seed: int) -> EvalSummary:
-    actor = SlacActor(slac)
+@dataclass
+class Evaluation:
+    """One evaluation of a policy: its mean action (``deterministic``, the curve's headline) and, where asked for, a
+    sample from it as it acts when it collects (``stochastic``), on the same episode seeds; and, in the deterministic
+    episodes, the critics' value of the first action against the discounted return that followed."""
+
+    deterministic: EvalSummary
+    stochastic: EvalSummary | None
+    start_q: float
+    start_return: float
+
+    def scalars(self) -> dict:
+        values = {"success_rate": self.deterministic.success_rate, "return_mean": self.deterministic.return_mean,
+                  "score": self.deterministic.score, "start_q": self.start_q, "start_return": self.start_return}
+        if self.stochastic is not None:
+            values.update(stochastic_success_rate=self.stochastic.success_rate,
+                          stochastic_return_mean=self.stochastic.return_mean)
+        return values
+
+
+def evaluate(env, slac, episodes: int, base_seed: int, stochastic_episodes: int = 0) -> Evaluation:
+    """``episodes`` deterministic episodes and ``stochastic_episodes`` sampled ones. The evaluation draws from a
+    torch generator state of its own (forked, seeded by ``base_seed``): a sampled action or a PoE feature here
+    leaves the training's random stream as it was, so a run learns the same whether or not it evaluates."""
+    import torch
+
     was_training = slac.training
     slac.eval()
+    start_values: list[float] = []
     try:
-        return summarize([run_episode(env, base_seed + i, actor) for i in range(episodes)])
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(base_seed)
+            actor = SlacActor(slac, start_values=start_values)
+            shown = [run_episode(env, base_seed + i, actor) for i in range(episodes)]
+            sampled = [run_episode(env, base_seed + i, SlacActor(slac, deterministic=False))
+                       for i in range(stochastic_episodes)]
     finally:
         slac.train(was_training)
+    gamma = slac.config.gamma
+    return Evaluation(summarize(shown), summarize(sampled) if sampled else None, float(np.mean(start_values)),
+                      float(np.mean([e.discounted_return(gamma) for e in shown])))
 
 
 def random_baseline(env, episodes: int, base_seed: int, action_seed: int) -> EvalSummary:

@@ -128,6 +128,8 @@ def validate(config: RunConfig) -> None:
                  "actor_critic_updates_per_round", "baseline_episodes"):
         if getattr(s, name) < 0:
             raise UsageError(f"{name} must be >= 0, got {getattr(s, name)}")
+    if s.eval_stochastic_episodes is not None and not s.eval_stochastic_episodes >= 0:
+        raise UsageError(f"eval_stochastic_episodes must be >= 0 or none, got {s.eval_stochastic_episodes}")
     if s.checkpoint_every_minutes is not None and not s.checkpoint_every_minutes > 0:
         raise UsageError(f"checkpoint_every_minutes must be positive or none, got {s.checkpoint_every_minutes}")
     if not s.demo_noise >= 0:

@@ -23,6 +23,9 @@ class Counters:
     evaluations: int = 0
     wall_time_s: float = 0.0  # summed over every session of this run
     sessions: int = 0
+    # training episodes since the last evaluation, and how many of them succeeded (the evaluation logs their rate)
+    interval_episodes: int = 0
+    interval_successes: int = 0
 
 
 def capture_rng(action_rng: np.random.Generator, envs: dict) -> dict:

@@ -21,7 +21,9 @@ class Schedule:
     model_updates_per_round: int = 1
     actor_critic_updates_per_round: int = 1
     eval_every_episodes: int = 10
-    eval_episodes: int = 10
+    eval_episodes: int = 10  # deterministic episodes (the actor's mean action): the curve's headline
+    # episodes with the actor's sampled actions (as it collects), on the same seeds; None: as many as eval_episodes
+    eval_stochastic_episodes: int | None = None
     baseline_episodes: int = 10  # random-policy episodes measured in the same run, drawn as a line on the curve
     checkpoint_every_steps: int = 5_000
     # Also checkpoint once this long has passed since the last checkpoint (None = off), so that a crash loses at
@@ -79,6 +81,7 @@ def _cpu_quick(task: str) -> Schedule:
         update_every=2,
         eval_every_episodes=5,
         eval_episodes=10,
+        eval_stochastic_episodes=0,  # the 15-minute budget: the final `vt-slac eval` measures on 20 more
         baseline_episodes=10,
         checkpoint_every_steps=2_000,
         replay_capacity=8_000,
@@ -111,8 +114,8 @@ def _cpu_learn(task: str) -> Schedule:
         pretrain_model_updates=3_000,
         update_every=1,
         eval_every_episodes=10,
-        eval_episodes=10,
-        baseline_episodes=10,
+        eval_episodes=20,
+        baseline_episodes=20,
         checkpoint_every_steps=2_500,
         replay_capacity=30_000,
         camera_size=camera_size,

@@ -146,12 +146,11 @@ class Trainer:
                 and self.counters.pretrain_updates < self.schedule.pretrain_model_updates and self._replay_ready())
 
     def _replay_ready(self) -> bool:
-        """Whether the replay holds a window as long as an update samples (S + ac_windows_per_sequence frames).
+        """Whether the replay holds a sequence as long as an update samples (S + ac_windows_per_sequence frames).
         Updates wait for it: with no random collection (``initial_random_steps=0``, e.g. after --init), the
         actor's first steps fill the replay."""
         if not self._ready:
-            cfg = self.slac.config
-            self._ready = self.replay.num_valid_starts(cfg.seq_len + cfg.ac_windows_per_sequence) > 0
+            self._ready = self.replay.num_sequence_starts(self.slac.config.ac_windows_per_sequence) > 0
         return self._ready
 
     def _collecting(self) -> bool:
@@ -291,6 +290,8 @@ class Trainer:
         checkpoint_due = c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps
         if terminated or truncated:
             c.episodes += 1
+            c.interval_episodes += 1
+            c.interval_successes += int(self._episode_success)
             self._log_episode("collect" if collecting else "learn")
             if c.episodes % s.eval_every_episodes == 0:
                 self._evaluate()
@@ -315,8 +316,7 @@ class Trainer:
         for _ in range(s.actor_critic_updates_per_round - paired):
             cfg = self.slac.config
             windows = cfg.ac_windows_per_sequence
-            batch = self.slac.sample(self.replay, cfg.ac_batch_size // windows, seq_len=cfg.seq_len + windows - 1,
-                                     demos=self.demos)
+            batch = self.slac.sample(self.replay, cfg.ac_batch_size // windows, demos=self.demos, windows=windows)
             self._record_losses(self.slac.update_actor_critic(batch))
             c.actor_critic_updates += 1
 
@@ -333,13 +333,18 @@ class Trainer:
         c = self.counters
         self._progress.phase("evaluating")
         started = time.monotonic()
-        summary = rollout.evaluate(self.eval_env, self.slac, self.schedule.eval_episodes,
-                                   rollout.eval_seed(self.config.seed))
+        s = self.schedule
+        stochastic = s.eval_episodes if s.eval_stochastic_episodes is None else s.eval_stochastic_episodes
+        evaluation = rollout.evaluate(self.eval_env, self.slac, s.eval_episodes, rollout.eval_seed(self.config.seed),
+                                      stochastic_episodes=stochastic)
         self._last_eval_seconds = time.monotonic() - started
         c.evaluations += 1
         self._sync_wall_time()
-        self.last_eval = {"env_steps": c.env_steps, **summary.as_dict()}
-        self.logger.evaluation(asdict(c), summary)
+        self.last_eval = {"env_steps": c.env_steps, **evaluation.deterministic.as_dict()}
+        if evaluation.stochastic is not None:
+            self.last_eval["stochastic_success_rate"] = evaluation.stochastic.success_rate
+        self.logger.evaluation(asdict(c), evaluation, self.losses)
+        c.interval_episodes = c.interval_successes = 0
         self._refresh_bar()
 
     def _log_episode(self, phase: str) -> None:

@@ -2,7 +2,11 @@
 
 Each expert gives a mean and a softplus variance of a ``feature_dim`` (288) latent; the product of the image
 expert, the tactile expert and the N(0, I) prior expert is Gaussian with precision the sum of precisions; a
-reparameterised sample (the mean outside training), LayerNorm, is the feature; MLP heads on the sample.
+reparameterised sample, LayerNorm, is the feature; MLP heads on the sample.
+
+It samples in training and in evaluation alike, as the reference PoE does: the actor learns from sampled features
+and collects its data on them, so evaluation acts on the same kind of feature. ``sample_features = False`` gives
+the mean instead (the tests compare deterministic passes with it).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ def product_of_experts(means: torch.Tensor, variances: torch.Tensor) -> tuple[to
 class PoEEncoder(VisuoTactileEncoder):
     def __init__(self, config: SlacConfig, wrench_history_len: int):
         super().__init__(config, wrench_history_len)
+        self.sample_features = True  # see the module docstring
         dim = config.feature_dim
         self.conv, self.image_head = image_stream(config)
         self.image_expert = nn.Linear(config.image_feature_dim, 2 * dim)
@@ -51,6 +56,6 @@ class PoEEncoder(VisuoTactileEncoder):
         variances = torch.stack([F.softplus(image_var) + VARIANCE_EPS, F.softplus(tactile_var) + VARIANCE_EPS,
                                  torch.ones_like(image_var)])
         mean, variance = product_of_experts(means, variances)
-        sample = mean + variance.sqrt() * torch.randn_like(mean) if self.training else mean
+        sample = mean + variance.sqrt() * torch.randn_like(mean) if self.sample_features else mean
         sample = self.norm(sample)
         return sample, self.align_head(sample), self.contact_head(sample)
