@@ -124,3 +124,32 @@ def test_compare_runs_its_cells_on_a_local_ray_instance_and_resumes_a_started_ce
     assert logs[0].count("resuming") == 1 and "resuming" not in logs[1], logs  # seed 0 resumed, seed 1 fresh
     rows = read_csv(out / "comparison.csv")
     assert [(r["encoder"], r["seeds"], r["env_steps"]) for r in rows] == [("concat", "2", "200")]
+
+
+def test_compare_leaves_a_cell_another_process_holds_alone(tmp_path, capsys):
+    """A cell folder whose run lock is held (a second compare on the same --out, a vt-slac train by hand) is
+    neither cleared nor trained again: it is skipped and named; the other cells run."""
+    from vt_robosuite.app.run_lock import run_lock
+
+    out = tmp_path / "grid"
+    busy = out / "ToyReach-v0-fusion-s1"
+    with run_lock(busy):
+        (busy / "run.json").write_text("{}")  # started, no checkpoint yet: what compare used to delete
+        args = ["compare", "--tasks", "ToyReach-v0", "--encoders", "fusion", "--seeds", "0", "1", "--steps", "120",
+                "--out", str(out), "--jobs", "1", "--threads", "1", *SETS, "--set", "video=false"]
+        assert main(args) == 0
+        assert (busy / "run.json").read_text() == "{}" and not (busy / "metrics.csv").exists()
+    err = capsys.readouterr().err
+    assert "skipping ToyReach-v0-fusion-s1: its run folder is in use by pid" in err
+    assert (out / "ToyReach-v0-fusion-s0" / "summary.json").is_file()
+
+
+def test_compare_clears_a_dead_cell_folder_under_its_lock_and_starts_it_again(tmp_path):
+    out = tmp_path / "grid"
+    dead = out / "ToyReach-v0-fusion-s0"
+    dead.mkdir(parents=True)
+    (dead / "run.json").write_text("{}")  # a trainer that died before its first checkpoint
+    args = ["compare", "--tasks", "ToyReach-v0", "--encoders", "fusion", "--seeds", "0", "--steps", "120",
+            "--out", str(out), "--jobs", "1", "--threads", "1", *SETS, "--set", "video=false"]
+    assert main(args) == 0
+    assert (dead / "summary.json").is_file()

@@ -69,7 +69,9 @@ def test_a_dataset_that_does_not_fit_is_refused_before_any_run_folder(case, mess
         fake_dataset(root, episodes=0)
     run_dir = tmp_path / "run"
     assert main(["train", "--demos", str(root), "--out", str(run_dir), *SETS]) == 2
-    assert message in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in err
+    assert "TaskSpec(" not in err and f"--demos {root}" in err  # the refusal names what the user typed
     assert not run_dir.exists()
 
 

@@ -9,6 +9,7 @@ import errno
 import json
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -228,3 +229,83 @@ def test_checkpoint_writes_report_the_os_error_not_torchs_text(tmp_path):
     with pytest.raises(OSError) as error:
         ckpt._torch_save({"x": torch.zeros(100_000)}, Path("/dev/full"))
     assert ckpt.describe_os_error(error.value) == "No space left on device (ENOSPC)"
+
+
+@pytest.mark.parametrize("stage", ["written", "moved aside", "renamed in", "latest"])
+def test_a_kill_at_any_stage_of_a_re_save_leaves_a_complete_checkpoint(stage, tmp_path, fake_policy_io):  # noqa: F811
+    """Re-saving a step (the end of pre-training at the step its collection ended, a signal right after a
+    periodic save): the writing process is SIGKILLed after each step of the commit; the run folder still resolves
+    to a complete, verified checkpoint, the old one or the new one, and the next save tidies up."""
+    import signal
+
+    name = ckpt.checkpoint_name(100)
+    _save(tmp_path, ckpt.checkpoint_name(50), 50.0)
+    _save(tmp_path, name, 100.0)
+    pid = os.fork()
+    if pid == 0:  # the writer: re-save the step, die at the stage
+        def die(at):
+            if at == stage:
+                os.kill(os.getpid(), signal.SIGKILL)
+        try:
+            _save(tmp_path, name, 101.0, stage_hook=die)
+        finally:
+            os._exit(3)  # not reached when the kill lands
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL
+    found = ckpt.find_checkpoint(tmp_path, quiet=True)
+    ckpt.verify_checkpoint(found)
+    from safetensors.torch import load_file
+
+    weight = float(load_file(str(found / ckpt.POLICY_DIR / "model.safetensors"))["linear.weight"][0, 0])
+    assert weight == (100.0 if stage in ("written", "moved aside") else 101.0), (stage, found.name)
+    _save(tmp_path, ckpt.checkpoint_name(150), 150.0)  # the next save leaves only whole checkpoints
+    root = tmp_path / ckpt.CHECKPOINTS
+    assert sorted(p.name for p in root.iterdir()) == ["latest", name, "step_000000150"]
+    ckpt.verify_checkpoint(root / name)
+
+
+def _tiny_train(*args: str) -> list[str]:
+    from tiny_run import SETS
+
+    return [sys.executable, "-m", "vt_robosuite.app.cli", "train", "--task", "ToyReach-v0", "--no-progress",
+            "--threads", "1", *SETS, "--set", "video=false", *args]
+
+
+def test_a_run_that_fails_before_its_first_checkpoint_leaves_a_folder_the_same_out_starts_again(tmp_path, capsys):
+    """A failure after run.json is written and before any checkpoint (here a replay too large for the machine)
+    clears what the run wrote, so the same --out works again; what the folder held before stays."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "notes.txt").write_text("mine")
+    with pytest.raises(MemoryError):
+        main(["train", "--task", "ToyReach-v0", "--no-progress", "--threads", "1", "--out", str(run_dir),
+              "--set", "replay_capacity=1000000000000"])
+    assert "cleared what it wrote" in capsys.readouterr().err
+    assert sorted(p.name for p in run_dir.iterdir()) == [".lock", "notes.txt"]
+    from tiny_run import SETS
+
+    assert main(["train", "--task", "ToyReach-v0", "--no-progress", "--threads", "1", "--out", str(run_dir),
+                 "--steps", "110", *SETS, "--set", "video=false"]) == 0
+
+
+def test_sigterm_during_set_up_stops_cleanly_and_leaves_no_dead_folder(tmp_path):
+    """SIGTERM while the command is still importing and building its envs: a line saying so, exit 143, and no
+    run.json left that --out would refuse and --resume could not take."""
+    import signal
+    import subprocess
+    import time
+
+    run_dir = tmp_path / "run"
+    process = subprocess.Popen(_tiny_train("--out", str(run_dir)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    deadline = time.monotonic() + 120
+    while not (run_dir / "run.json").exists() and time.monotonic() < deadline:  # set-up has begun
+        time.sleep(0.02)
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=120)
+    if process.returncode == 0:  # the trainer's own handler was in place already: it saved a checkpoint
+        ckpt.find_checkpoint(run_dir)
+        return
+    assert process.returncode == 143, err
+    assert "stopped by SIGTERM during set-up" in err
+    assert not (run_dir / "run.json").exists()

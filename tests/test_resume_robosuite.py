@@ -79,3 +79,31 @@ def test_door_open_resume_is_bit_exact(tmp_path):
         shutil.copytree(first_half, resumed)
         assert main(["train", "--resume", str(resumed), "--steps", "400", "--no-progress", "--threads", "1"]) == 0
         assert _episodes(resumed) == expected, attempt
+
+
+@pytest.mark.slow
+def test_every_periodic_checkpoint_falls_between_episodes_and_resumes_exactly(tmp_path):
+    """A step interval that ends mid-episode (the first DoorOpen episode of seed 3 runs 200 steps; the interval is
+    150) checkpoints at that episode's end; resuming from it gives the uninterrupted run's episodes."""
+    from vt_robosuite.app import checkpoint as ckpt
+
+    straight = tmp_path / "straight"
+    assert _train("--out", str(straight), "--steps", "400", "--set", "checkpoint_every_steps=150",
+                  "--set", "keep_checkpoints=10") == 0
+    root = straight / ckpt.CHECKPOINTS
+    periodic = sorted(p for p in root.iterdir() if p.name.startswith("step_")
+                      and (ckpt.manifest_meta(p) or {}).get("reason") == "periodic")
+    assert periodic, sorted(p.name for p in root.iterdir())
+    first = periodic[0]
+    assert int(first.name.split("_")[1]) >= 200  # the interval's end (150) was mid-episode: saved at its end
+    for path in periodic:
+        assert int(ckpt.load_checkpoint(path).replay_state["current_step"]) == -1, path.name  # no episode open
+    resumed = tmp_path / "resumed"
+    shutil.copytree(straight, resumed)
+    for path in (resumed / ckpt.CHECKPOINTS).iterdir():
+        if path.name.startswith("step_") and path.name > first.name:
+            shutil.rmtree(path)
+    (resumed / ckpt.CHECKPOINTS / ckpt.LATEST).write_text(first.name + "\n")
+    (resumed / "summary.json").unlink()
+    assert main(["train", "--resume", str(resumed), "--steps", "400", "--no-progress", "--threads", "1"]) == 0
+    assert _episodes(resumed) == _episodes(straight)

@@ -39,7 +39,10 @@ POLICY_DIR = "pretrained_model"
 TRAINER_STATE = "trainer_state.pt"
 REPLAY = "replay.pt"
 TMP_PREFIX = ".tmp-"
+# a re-saved step's previous folder, moved aside while the new one is renamed in (see save_checkpoint)
+ASIDE_PREFIX = ".replaced-"
 _NAME = re.compile(r"step_(\d{9})(?:_pre(\d{7}))?")
+_ASIDE = re.compile(re.escape(ASIDE_PREFIX) + r"(step_\d{9}(?:_pre\d{7})?)-\d+")
 
 
 class CheckpointError(RuntimeError):
@@ -129,11 +132,19 @@ def save_checkpoint(
     keep: int = 2,
     meta: dict | None = None,
     write_hook: Callable[[Path], None] | None = None,
+    stage_hook: Callable[[str], None] | None = None,
 ) -> Path:
     """Write one checkpoint atomically and point `latest` at it. Raises CheckpointError; the previous one stays valid.
 
-    `write_hook(tmp_dir)` runs after the payload is written and before the manifest (tests use it to inject faults).
+    The payload goes to a temporary folder, then is renamed into place. Re-saving a step whose folder exists
+    (the end of model pre-training at the step its collection ended, a signal right after a periodic save) moves the
+    old folder aside first, renames the new one in, points `latest` at it and only then deletes the old one: a kill
+    between any two of these leaves a complete checkpoint that `find_checkpoint` finds (the aside one included).
+
+    `write_hook(tmp_dir)` runs after the payload is written and before the manifest, `stage_hook(stage)` after each
+    step of the commit ("written", "moved aside", "renamed in", "latest"): tests inject faults and kills there.
     """
+    stage = stage_hook or (lambda name: None)
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(parents=True, exist_ok=True)
     tmp = root / f"{TMP_PREFIX}{name}-{os.getpid()}"
@@ -152,15 +163,30 @@ def save_checkpoint(
             _fsync_file(path)
         for folder in {p.parent for p in _files(tmp)} | {tmp}:
             _fsync_dir(folder)
-        if final.exists():  # re-saving the same step (e.g. a signal right after a periodic save)
-            shutil.rmtree(final)
-        os.rename(tmp, final)
+        stage("written")
+        aside = None
+        if final.exists():  # re-saving the same step: the old folder stays whole until the new one is in
+            aside = root / f"{ASIDE_PREFIX}{name}-{os.getpid()}"
+            shutil.rmtree(aside, ignore_errors=True)
+            os.rename(final, aside)
+            _fsync_dir(root)
+            stage("moved aside")
+        try:
+            os.rename(tmp, final)
+        except OSError:
+            if aside is not None:
+                os.rename(aside, final)
+            raise
         _fsync_dir(root)
+        stage("renamed in")
         _write_latest(root, name)
+        stage("latest")
     except Exception as error:
         shutil.rmtree(tmp, ignore_errors=True)
         raise CheckpointError(f"could not write checkpoint {final}: {describe_os_error(error)}; the previous "
                               "checkpoint is kept") from error
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
     _prune(root, keep, protect=name)
     return final
 
@@ -186,6 +212,12 @@ def _write_latest(root: Path, name: str) -> None:
 
 def _prune(root: Path, keep: int, protect: str) -> None:
     """Keep the newest `keep` complete checkpoints and drop abandoned temp folders of dead writers."""
+    for aside in root.glob(f"{ASIDE_PREFIX}*"):  # a killed re-save's old folder: back under its name, or gone
+        match = _ASIDE.fullmatch(aside.name)
+        if match is not None and not (root / match[1]).exists() and manifest_meta(aside) is not None:
+            os.rename(aside, root / match[1])
+        else:
+            shutil.rmtree(aside, ignore_errors=True)
     complete = [path for path, meta in _checkpoints_newest_first(root) if meta is not None]
     for old in complete[keep:] if keep > 0 else []:
         if old.name != protect:
@@ -221,13 +253,15 @@ def _checkpoints_newest_first(root: Path) -> list[tuple[Path, dict | None]]:
     name's, since the end of pre-training is saved under the plain name of the step where pre-training began."""
     found = []
     for path in root.iterdir() if root.is_dir() else ():
-        match = _NAME.fullmatch(path.name)
+        aside = _ASIDE.fullmatch(path.name)  # a re-save killed before it renamed the new folder in: the old one
+        match = _NAME.fullmatch(aside[1] if aside else path.name)
         if match is None or not path.is_dir() or not _inside(root, path):
             continue
         meta = manifest_meta(path)
         pretrain = (meta or {}).get("pretrain_updates")
         pretrain = pretrain if isinstance(pretrain, int) else int(match[2] or 0)
-        found.append(((int(match[1]), pretrain, path.name), path, meta))
+        # at the same step the folder under its own name is newer than one moved aside
+        found.append(((int(match[1]), pretrain, aside is None, path.name), path, meta))
     return [(path, meta) for _, path, meta in sorted(found, key=lambda item: item[0], reverse=True)]
 
 

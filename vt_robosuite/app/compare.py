@@ -48,6 +48,7 @@ from vt_robosuite.app.comparison_table import (
 from vt_robosuite.app.metrics import EVAL_CSV, read_csv
 from vt_robosuite.app.report import SUMMARY_FILE
 from vt_robosuite.app.run_config import RUN_FILE, override_field
+from vt_robosuite.app.run_lock import LOCK_FILE, lock_holder, run_lock
 from vt_robosuite.app.schedule import PRESETS
 from vt_robosuite.app.tasks import UsageError, check_occlusion_setting, resolve_encoder, resolve_task
 from vt_robosuite.envs.occluders import DEFAULT_OCCLUSION, OCCLUSION_LEVELS
@@ -152,15 +153,23 @@ def _run(args: argparse.Namespace) -> int:
 
     threads = args.threads or (1 if args.ray else max(1, auto_threads() // args.jobs))
     committed = read_committed(args.results, cells) if args.results else {}
+    # a cell another process is training (another compare, a vt-slac train by hand) is left to it: never cleared,
+    # never trained twice
+    busy = {} if args.draw_only else {cell: holder for cell in cells
+                                      if (holder := lock_holder(out / cell.name)) is not None}
+    for cell, holder in busy.items():
+        print(f"skipping {cell.name}: its run folder is in use by {holder}", file=sys.stderr)
     # (train_command clears a run folder that died before its first checkpoint: not while only drawing)
     commands = {} if args.draw_only else {
-        cell: None if _finished_in(committed.get(cell), args) else train_command(cell, out, args, threads)
+        cell: None if cell in busy or _finished_in(committed.get(cell), args) else train_command(cell, out, args,
+                                                                                                   threads)
         for cell in cells}
     todo = [cell for cell, command in commands.items() if command is not None]
     if args.draw_only:
         print(f"grid {len(cells)} runs in {out}: drawing what they hold, running nothing")
     else:
-        print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo)} already done, {len(todo)} to run")
+        print(f"grid {len(cells)} runs in {out}: {len(cells) - len(todo) - len(busy)} already done, {len(busy)} "
+              f"in use elsewhere, {len(todo)} to run")
 
     def refresh() -> dict:
         """Redraw the figure and table from every run with results so far (after each finished run); the results
@@ -218,10 +227,13 @@ def train_command(cell: Cell, out: Path, args, threads: int) -> list[str] | None
             return None
     if (run_dir / "checkpoints" / "latest").is_file():
         return base + ["--resume", str(run_dir)] + steps
-    if run_dir.exists():  # started but died before its first checkpoint: start over
+    if run_dir.exists():  # started but died before its first checkpoint: start over, under its lock
         import shutil
 
-        shutil.rmtree(run_dir)
+        with run_lock(run_dir, "--out"):  # RunFolderBusy if a trainer took it since _run looked
+            for child in run_dir.iterdir():
+                if child.name != LOCK_FILE:
+                    shutil.rmtree(child) if child.is_dir() and not child.is_symlink() else child.unlink()
     overrides = [item for o in args.overrides for item in ("--set", o)]
     if cell.occlusion != DEFAULT_OCCLUSION:
         overrides += ["--set", f"occlusion={cell.occlusion}"]

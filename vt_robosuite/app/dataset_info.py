@@ -6,6 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+# in a dataset folder while `vt-slac record` writes an episode: what a roll-back returns to (app/record.py)
+JOURNAL = ".episode-journal"
+
 
 def read_dataset_info(root: Path) -> dict:
     """`meta/info.json` of a LeRobotDataset folder (fps, episodes, frames, features, codebase_version, ...)."""

@@ -164,10 +164,13 @@ def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
     """Whether the dataset at ``root`` can seed a run of ``task`` at ``camera_size`` px: a LeRobotDataset of this
     task (its instruction), with episodes, the camera at the run's size and the task's wrench history and
     actions. Returns its number of episodes; a UsageError saying what differs otherwise."""
-    from vt_robosuite.app.dataset_info import dataset_tasks, read_dataset_info
+    from vt_robosuite.app.dataset_info import JOURNAL, dataset_tasks, read_dataset_info
     from vt_robosuite.envs.registration import task_spec
     from vt_robosuite.lerobot_env import IMAGE_KEY, OBS_WRENCH, OBS_WRENCH_HISTORY
 
+    if (Path(root) / JOURNAL).exists():  # a recording was killed while it wrote an episode, or is writing one now
+        raise UsageError(f"--demos {spec}: the dataset at {root} has an episode whose write did not finish; "
+                         "`vt-slac record --resume` with its arguments rolls it back and continues the recording")
     try:
         info = read_dataset_info(root)
     except FileNotFoundError as error:
@@ -176,13 +179,13 @@ def check_dataset(root: Path, spec: str, task: str, camera_size: int) -> int:
     episodes = int(info.get("total_episodes") or 0)
     if episodes < 1:
         raise UsageError(f"--demos {spec}: the dataset at {root} holds no episodes")
-    spec = task_spec(task)
-    wanted = spec.description
+    the_task = task_spec(task)  # not `spec`: that is the --demos value the messages quote
+    wanted = the_task.description
     tasks = dataset_tasks(root)
     if wanted not in tasks:
         raise UsageError(f"--demos {spec}: the dataset's task is {tasks or 'not recorded'}, this run's {task} is "
                          f"{wanted!r}; record demonstrations of {task} (vt-slac record --task {task})")
-    _, history_len, action_dim = spec.shapes
+    _, history_len, action_dim = the_task.shapes
     required = {IMAGE_KEY: [camera_size, camera_size, 3], OBS_WRENCH: [6], OBS_WRENCH_HISTORY: [history_len, 6],
                 "action": [action_dim], "next.reward": [1], "next.terminated": [1]}
     for key, shape in required.items():

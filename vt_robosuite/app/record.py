@@ -28,10 +28,12 @@ from __future__ import annotations
 import argparse
 import shlex
 import shutil
+import signal
 from pathlib import Path
 
 import numpy as np
 
+from vt_robosuite.app.dataset_info import JOURNAL
 from vt_robosuite.envs.occluders import OCCLUSION_LEVELS
 
 EXPERT = "expert"
@@ -49,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "unless --overwrite")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing dataset folder (only a LeRobotDataset folder or an empty one)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue a recording in --root (one that was stopped or killed) up to --episodes")
     parser.add_argument("--push-to-hub", action="store_true", help="upload the dataset with a dataset card when done")
     parser.add_argument("--private", action="store_true", help="with --push-to-hub: create a private repo")
     parser.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (default 0)")
@@ -190,71 +194,187 @@ def check_replaceable(root: Path) -> None:
             "the folder yourself if you mean it.")
 
 
-def _run(args: argparse.Namespace) -> int:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.utils.constants import HF_LEROBOT_HOME
-    from tqdm import tqdm
+def _snapshot(root: Path) -> None:
+    """Before an episode is written: the list of the dataset's files and a copy of its metadata, so that a write
+    that fails (a full disk) or is killed halfway can be rolled back to the episodes before it."""
+    journal = root / JOURNAL
+    shutil.rmtree(journal, ignore_errors=True)
+    (journal / "meta").mkdir(parents=True)
+    for path in (root / "meta").rglob("*"):
+        if path.is_file():
+            target = journal / "meta" / path.relative_to(root / "meta")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target)
+    files = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and JOURNAL not in p.parts)
+    (journal / "files.txt").write_text("\n".join(files))
+    (journal / "complete").write_text("")  # the journal itself is whole: a rollback may use it
 
-    import vt_robosuite
+
+def roll_back_unfinished_episode(root: Path) -> bool:
+    """Undo an episode write that did not finish (its journal is still there): remove the files it added and put
+    the metadata back. Returns whether there was one. `record --resume` and `train --demos` call it first."""
+    journal = root / JOURNAL
+    if not (journal / "complete").is_file():
+        shutil.rmtree(journal, ignore_errors=True)  # killed while writing the journal: nothing was touched yet
+        return False
+    kept = set((journal / "files.txt").read_text().splitlines())
+    for path in sorted(root.rglob("*"), reverse=True):
+        if JOURNAL in path.relative_to(root).parts:
+            continue
+        relative = str(path.relative_to(root))
+        if path.is_file() and relative not in kept and not relative.startswith("meta/"):
+            path.unlink()
+    shutil.rmtree(root / "meta", ignore_errors=True)
+    shutil.copytree(journal / "meta", root / "meta")
+    shutil.rmtree(journal)
+    return True
+
+
+class _StopRequest:
+    """SIGINT / SIGTERM while recording: the episode in progress is dropped and the dataset closed."""
+
+    def __init__(self):
+        self.signal: str | None = None
+
+    def __call__(self, signum, frame) -> None:
+        self.signal = signal.Signals(signum).name
+
+
+def _run(args: argparse.Namespace) -> int:
+    from lerobot.utils.constants import HF_LEROBOT_HOME
+
     from vt_robosuite.app.repo_ids import check_repo_id
-    from vt_robosuite.envs.registration import task_spec
+    from vt_robosuite.app.run_lock import file_lock
     from vt_robosuite.lerobot_env import VTRobosuiteEnv
 
     # Every argument is checked (the repo id, the task, its expert or the policy) before a folder is touched.
     check_repo_id(args.repo_id)
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes}: expected >= 1")
+    if args.resume and args.overwrite:
+        raise ValueError("--resume continues the recording in --root, --overwrite replaces it: use one of them")
     env_config = VTRobosuiteEnv(task=args.task, camera_size=args.camera_size, occlusion=args.occlusion,
                                 episode_length=args.episode_length)
     root = Path(args.root) if args.root is not None else HF_LEROBOT_HOME / args.repo_id
-    if root.exists():
+    try:
+        root.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"--root {root}: cannot create its parent folder ({error})") from None
+    # one writer per dataset folder: the lock sits beside it, since --overwrite removes the folder itself
+    with file_lock(root.parent / f".{root.name}.record-lock", f"--root {root}",
+                   lambda holder: f"{root} is being recorded by another vt-slac record ({holder}); wait for it "
+                                  "to finish or stop it, then try again"):
+        return _record(args, env_config, root)
+
+
+def _record(args: argparse.Namespace, env_config, root: Path) -> int:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tqdm import tqdm
+
+    import vt_robosuite
+    from vt_robosuite.envs.registration import task_spec
+
+    done = 0
+    if args.resume:
+        if not root.is_dir():
+            raise FileNotFoundError(f"--resume: no dataset folder {root} to continue; leave --resume out to start one")
+        check_replaceable(root)
+        if roll_back_unfinished_episode(root):
+            print(f"rolled back an episode whose write did not finish in {root}")
+        done = int(read_dataset_info_or_none(root).get("total_episodes") or 0)
+        if done >= args.episodes:
+            print(f"{root} already holds {done} episodes (--episodes {args.episodes}): nothing to record")
+            return 0
+    elif root.exists():
         if not args.overwrite:
-            raise FileExistsError(f"dataset folder {root} exists; pass --overwrite to replace it or another --root")
+            raise FileExistsError(f"dataset folder {root} exists; pass --overwrite to replace it, --resume to "
+                                  "continue it, or another --root")
         check_replaceable(root)
 
     env = vt_robosuite.make(env_config.task, **env_config.gym_kwargs)
+    # only the decoder of these (write-only) objects; naming it skips LeRobot's torchcodec probe, which prints a long
+    # traceback where torchcodec's FFmpeg libraries are missing
+    reopen = lambda: LeRobotDataset.resume(args.repo_id, root=root, video_backend="pyav")  # noqa: E731
     try:
         actor = (ExpertActor(env, args.expert_noise, args.seed) if args.policy == EXPERT
                  else PolicyActor(args.policy, env_config, args.device))
-        if root.exists():
-            shutil.rmtree(root)
-        dataset = LeRobotDataset.create(
-            repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
-            robot_type="panda" if task_spec(env_config.task).robosuite_class else None, use_videos=True,
-            # only the decoder of this (write-only) object; naming it skips LeRobot's torchcodec probe, which prints
-            # a long traceback where torchcodec's FFmpeg libraries are missing
-            video_backend="pyav",
-        )
+        if args.resume:
+            dataset = reopen()
+        else:
+            if root.exists():
+                shutil.rmtree(root)
+            dataset = LeRobotDataset.create(
+                repo_id=args.repo_id, fps=env_config.fps, features=dataset_features(env_config), root=root,
+                robot_type="panda" if task_spec(env_config.task).robosuite_class else None, use_videos=True,
+                video_backend="pyav")
+            dataset.finalize()  # an empty dataset on disk from the start: every later state of it loads
+            dataset = reopen()
     except BaseException:
         env.close()
         raise
-    successes, frames = [], 0
+    stop = _StopRequest()
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    successes, frames, dropped = [], 0, False
     try:
-        with tqdm(total=args.episodes, unit="episode", desc=f"record {env_config.task}", disable=args.no_progress) as bar:
-            for episode in range(args.episodes):
+        with tqdm(total=args.episodes, initial=done, unit="episode", desc=f"record {env_config.task}",
+                  disable=args.no_progress) as bar:
+            for episode in range(done, args.episodes):
+                if stop.signal:
+                    break
                 obs, _ = env.reset(seed=args.seed + episode)
                 actor.reset()
-                success = False
-                while True:
+                success, length = False, 0
+                while stop.signal is None:
                     action = actor.act(obs)
                     next_obs, reward, terminated, truncated, info = env.step(action)
                     success = success or bool(info.get("is_success", False))
                     dataset.add_frame(make_frame(env_config, obs, action, float(reward), bool(terminated),
                                                  bool(truncated), bool(info.get("is_success", False))))
-                    frames += 1
+                    length += 1
                     obs = next_obs
                     if terminated or truncated:
                         break
-                dataset.save_episode()
+                if stop.signal is not None and not (terminated or truncated):
+                    dropped = length > 0  # an episode cut short is not a demonstration: it is dropped
+                    break
+                # durable episode by episode: the dataset is closed (parquet footers, metadata) after each one and
+                # reopened for the next, so a kill loses at most the episode in progress; a write that fails is
+                # rolled back to the episodes before it
+                try:
+                    _snapshot(root)
+                    dataset.save_episode()
+                    dataset.finalize()
+                except BaseException:
+                    _close_quietly(dataset)  # before the roll-back: nothing may write after it
+                    roll_back_unfinished_episode(root)
+                    raise
+                shutil.rmtree(root / JOURNAL)
+                frames += length
                 successes.append(success)
                 bar.update(1)
                 bar.set_postfix(success=f"{np.mean(successes):.0%}", frames=frames)
+                if episode + 1 < args.episodes and stop.signal is None:
+                    dataset = reopen()
+    except OSError as error:
+        from vt_robosuite.app.checkpoint import describe_os_error
+
+        kept = done + len(successes)
+        raise ValueError(f"recording into {root} failed: {describe_os_error(error)}; the dataset keeps its first "
+                         f"{kept} episodes (vt-slac record --resume ... continues it once the cause is fixed)") from None
     finally:
-        dataset.finalize()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        _close_quietly(dataset)
         env.close()
 
+    kept = done + len(successes)
+    if stop.signal is not None:
+        print(f"stopped by {stop.signal}: the dataset in {root} keeps {kept} complete episodes"
+              f"{' (the one in progress was dropped)' if dropped else ''}; vt-slac record --resume with the same "
+              "arguments continues it")
+        return 0
     print(f"recorded {len(successes)} episodes, {frames} frames at {env_config.fps} fps "
-          f"(success {sum(successes)}/{len(successes)}) into {root}")
+          f"(success {sum(successes)}/{len(successes)}) into {root}" + (f" ({kept} in all)" if done else ""))
     if args.push_to_hub:
         from vt_robosuite.app.hub import push_dataset
 
@@ -262,3 +382,23 @@ def _run(args: argparse.Namespace) -> int:
                            record_command=record_command(args))
         print(f"pushed to {url}")
     return 0
+
+
+def _close_quietly(dataset) -> None:
+    """Drop an unsaved episode's frames and close the writer; a second failure here (the disk still full) must not
+    hide the first."""
+    try:
+        if dataset.has_pending_frames():
+            dataset.clear_episode_buffer()
+        dataset.finalize()
+    except Exception:  # noqa: BLE001 - the error being handled is the one to report
+        pass
+
+
+def read_dataset_info_or_none(root: Path) -> dict:
+    from vt_robosuite.app.dataset_info import read_dataset_info
+
+    try:
+        return read_dataset_info(root) or {}
+    except FileNotFoundError:
+        return {}

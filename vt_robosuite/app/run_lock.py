@@ -43,18 +43,46 @@ def run_lock(run_dir: Path, flag: str = "--out") -> Iterator[Path]:
     run_dir = Path(run_dir)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
-        fd = os.open(run_dir / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as error:
         raise UsageError(f"{flag} {run_dir}: cannot write the run folder: {describe_os_error(error)}") from None
+    with file_lock(run_dir / LOCK_FILE, f"{flag} {run_dir}",
+                   lambda holder: f"{run_dir} is in use by another vt-slac train ({holder}); wait for it to finish "
+                                  "or stop it, then try again"):
+        yield run_dir
+
+
+@contextlib.contextmanager
+def file_lock(lock_file: Path, what: str, busy_message) -> Iterator[None]:
+    """Hold an exclusive flock on `lock_file` (created if need be) inside the block; `busy_message(holder)` is the
+    RunFolderBusy text when another process holds it. `what` names the folder in a write error."""
+    try:
+        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as error:
+        raise UsageError(f"{what}: cannot write the folder: {describe_os_error(error)}") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RunFolderBusy(f"{run_dir} is in use by another vt-slac train ({_holder(fd)}); wait for it to "
-                                "finish or stop it, then try again") from None
+            raise RunFolderBusy(busy_message(_holder(fd))) from None
         me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S %z")}
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(me).encode(), 0)
-        yield run_dir
+        yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def lock_holder(run_dir: Path) -> str | None:
+    """Who holds `run_dir`'s lock right now (as `RunFolderBusy` names them), or None when nobody does (or the
+    folder has no lock file). A probe: the lock is taken and released at once when free."""
+    try:
+        fd = os.open(Path(run_dir) / LOCK_FILE, os.O_RDWR)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _holder(fd)
+    finally:
+        os.close(fd)
+    return None

@@ -25,7 +25,7 @@ class Schedule:
     # episodes with the actor's sampled actions (as it collects), on the same seeds; None: as many as eval_episodes
     eval_stochastic_episodes: int | None = None
     baseline_episodes: int = 10  # random-policy episodes measured in the same run, drawn as a line on the curve
-    checkpoint_every_steps: int = 5_000
+    checkpoint_every_steps: int = 5_000  # at the first episode end after each multiple (a resume from it is exact)
     # Also checkpoint once this long has passed since the last checkpoint (None = off), so that a crash loses at
     # most this much of a slow run (VTT's model pre-training alone takes hours on a CPU): within the model
     # pre-training after an update, otherwise at the end of an episode, where a resume is exact.

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import shutil
+import signal
+import sys
 from pathlib import Path
 
 from vt_robosuite.app.schedule import PRESETS
@@ -39,11 +42,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar (for logs)")
 
 
+class StoppedDuringSetup(KeyboardInterrupt):
+    """SIGTERM before the trainer's own handler is in place (imports, env creation, loading): stop as Ctrl-C does."""
+
+
+def _stop_during_setup(signum, frame) -> None:
+    raise StoppedDuringSetup(signal.Signals(signum).name)
+
+
 def run(args: argparse.Namespace) -> int:
     from vt_robosuite.app.report import mark_command_start
 
     mark_command_start()  # the time budget counts from here (imports and env creation included)
-    return _run(args)  # usage, checkpoint and Hub errors become exit codes in cli.main
+    # from the first moment: a SIGTERM during set-up unwinds (a fresh run's folder is then cleared), and the
+    # trainer's own handler, once installed, saves a checkpoint instead
+    previous = signal.signal(signal.SIGTERM, _stop_during_setup)
+    try:
+        return _run(args)  # usage, checkpoint and Hub errors become exit codes in cli.main
+    except StoppedDuringSetup as stop:
+        print(f"vt-slac train: stopped by {stop} during set-up, before any checkpoint", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -94,14 +114,40 @@ def _run(args: argparse.Namespace) -> int:
     with run_lock(run_dir, "--out"):
         if (run_dir / RUN_FILE).exists():  # made by another process since the check above
             raise UsageError(f"{run_dir} already holds a run; continue it with --resume {run_dir} or pick another --out")
+        before = {path.name for path in run_dir.iterdir()}
+        status = 1
         try:
-            write_run_config(config, run_dir)
-        except OSError as error:
-            raise UsageError(f"--out {run_dir}: cannot write the run folder: {ckpt.describe_os_error(error)}") from None
-        print(f"run folder: {run_dir}")
-        if init is not None:
-            print(f"starting from {args.init} ({init.config.encoder}, {int(init.num_updates)} updates)")
-        return Trainer(config, run_dir, init=init, progress=not args.no_progress).train()
+            try:
+                write_run_config(config, run_dir)
+            except OSError as error:
+                raise UsageError(f"--out {run_dir}: cannot write the run folder: "
+                                 f"{ckpt.describe_os_error(error)}") from None
+            print(f"run folder: {run_dir}")
+            if init is not None:
+                print(f"starting from {args.init} ({init.config.encoder}, {int(init.num_updates)} updates)")
+            status = Trainer(config, run_dir, init=init, progress=not args.no_progress).train()
+            return status
+        finally:
+            if status != 0:
+                _clear_if_nothing_saved(run_dir, before)
+
+
+def _clear_if_nothing_saved(run_dir: Path, before: set[str]) -> None:
+    """A run that failed or was stopped before its first checkpoint leaves nothing to resume: what it wrote is
+    removed (what the folder held before stays), so that the same --out starts it again."""
+    from vt_robosuite.app import checkpoint as ckpt
+    from vt_robosuite.app.run_lock import LOCK_FILE
+
+    try:
+        ckpt.find_checkpoint(run_dir, quiet=True)
+        return  # resumable: --resume takes it over
+    except ckpt.CheckpointError:
+        pass
+    for path in run_dir.iterdir():
+        if path.name not in before and path.name != LOCK_FILE:
+            shutil.rmtree(path, ignore_errors=True) if path.is_dir() and not path.is_symlink() else path.unlink()
+    print(f"vt-slac train: nothing of this run was checkpointed; cleared what it wrote in {run_dir}, so the same "
+          "--out starts it again", file=sys.stderr)
 
 
 def _resume_target(args: argparse.Namespace, quiet: bool):
@@ -168,7 +214,15 @@ def _check_demo_dataset(config) -> None:
 
     source = parse_demos(config.schedule.demos, config.task)
     if source.kind == DATASET:
-        check_dataset(resolve_dataset(source.dataset), source.dataset, config.task, config.schedule.camera_size)
+        root = resolve_dataset(source.dataset)
+        check_dataset(root, source.dataset, config.task, config.schedule.camera_size)
+        from vt_robosuite.app.demos import load_dataset_demos
+
+        try:  # read end to end, videos decoded: a damaged file is refused here, not after the run folder exists
+            load_dataset_demos(root)
+        except Exception as error:  # noqa: BLE001 - parquet, video and datasets errors alike
+            raise UsageError(f"--demos {source.dataset}: the dataset at {root} could not be read "
+                             f"({type(error).__name__}: {error})") from None
 
 
 def _check_wandb(wanted: bool) -> None:

@@ -71,6 +71,8 @@ class Trainer:
         self.actor = rollout.SlacActor(self.slac, deterministic=False)
         self.losses: dict = {}
         self._episode_open = False
+        self._episode_collecting = False  # whether the open episode began within the random collection
+        self._checkpoint_pending = False  # a step interval passed: checkpoint at the end of this episode
         self._last_eval_seconds = 0.0
         self.stopped_by_budget = False
         self._ready = False  # see _replay_ready
@@ -142,8 +144,8 @@ class Trainer:
     # --- the loop ------------------------------------------------------------------------------------------------
 
     def _pretraining(self) -> bool:
-        return (self.counters.env_steps >= self.schedule.initial_random_steps
-                and self.counters.pretrain_updates < self.schedule.pretrain_model_updates and self._replay_ready())
+        return (not self._collecting() and self.counters.pretrain_updates < self.schedule.pretrain_model_updates
+                and self._replay_ready())
 
     def _replay_ready(self) -> bool:
         """Whether the replay holds a sequence as long as an update samples (S + ac_windows_per_sequence frames).
@@ -154,7 +156,10 @@ class Trainer:
         return self._ready
 
     def _collecting(self) -> bool:
-        return self.counters.env_steps < self.schedule.initial_random_steps
+        """Random actions: until initial_random_steps, and to the end of the episode in progress then, so that the
+        model pre-training and its checkpoint come between two episodes (a resume from there is exact)."""
+        return (self.counters.env_steps < self.schedule.initial_random_steps
+                or (self._episode_open and self._episode_collecting))
 
     def train(self) -> int:
         """Run to `total_env_steps` (or until SIGINT/SIGTERM). Returns the exit status."""
@@ -219,6 +224,7 @@ class Trainer:
         obs, _ = self.env.reset(seed=self.config.seed if first else None)
         self.replay.add_first(obs)
         self.history.reset(obs)
+        self._episode_collecting = self._collecting()  # before the episode opens: by the step count alone
         self._episode_open = True
         self._episode_return, self._episode_success, self._episode_length = 0.0, False, 0
         return obs
@@ -287,7 +293,8 @@ class Trainer:
         if not collecting and c.env_steps % s.update_every == 0 and self._replay_ready():
             self._update_round()
         self._progress.step()
-        checkpoint_due = c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps
+        if c.env_steps % s.checkpoint_every_steps == 0 and c.env_steps < s.total_env_steps:
+            self._checkpoint_pending = True
         if terminated or truncated:
             c.episodes += 1
             c.interval_episodes += 1
@@ -297,10 +304,11 @@ class Trainer:
                 self._evaluate()
             self._episode_open = False
             overdue = c.env_steps < s.total_env_steps and self._checkpoint_overdue()
-            if checkpoint_due or overdue:  # before the next reset: a resume from here replays the very same run
-                self.save("periodic" if checkpoint_due else "periodic (time)")
-        elif checkpoint_due:  # mid-episode: a resume starts a new episode (the cut one is not counted)
-            self.save("periodic")
+            # every periodic checkpoint waits for the episode's end, before the next reset: a resume from it replays
+            # the very same run (one in mid-episode would start a new episode)
+            if self._checkpoint_pending or overdue:
+                self.save("periodic" if self._checkpoint_pending else "periodic (time)")
+                self._checkpoint_pending = False
 
     def _update_round(self) -> None:
         """The configured model and actor-critic updates. Paired ones go through `SLAC.update`, which shares one
