@@ -73,6 +73,8 @@ def main() -> int:
         "counters": summary["counters"], "target_env_steps": summary["target_env_steps"],
         "final_eval": summary["final_eval"], "random_baseline": summary["random_baseline"],
         "eval_20": evaluation, "hardware": summary["hardware"],
+        # the code that trained (with --run, a run made earlier: the file's own commit is the report's)
+        "run_commit": summary.get("commit"),
     }
     path = write_result("main_job", figures)
     print(f"wrote {path}")

@@ -170,6 +170,14 @@ def test_eval_prints_a_success_rate_and_writes_json(short_run, tmp_path, capsys)
     assert torch.is_grad_enabled(), "vt-slac eval must not switch autograd off for the rest of the process"
 
 
+def test_eval_refuses_a_summary_path_it_cannot_write_before_any_episode(short_run, capsys, monkeypatch):
+    from vt_robosuite.app import rollout
+
+    monkeypatch.setattr(rollout, "run_episode", lambda *a, **k: pytest.fail("an episode ran"))
+    assert main(["eval", "--policy.path", str(short_run), "--episodes", "3", "--json", "/proc/x.json"]) == 2
+    assert "--json /proc/x.json: cannot write the summary there" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_sigterm_writes_a_loadable_checkpoint_and_exits_0(tmp_path):
     run_dir = tmp_path / "long"

@@ -351,3 +351,19 @@ def test_async_vector_env_fork_after_parent_rendered():
     finally:
         venv.close()
         parent.close()
+
+
+def test_a_huge_bad_action_gives_a_short_message_and_bad_settings_are_refused():
+    e = vt_robosuite.make("Push-v0", occlusion="none")
+    try:
+        e.reset(seed=0)
+        with pytest.raises(ValueError, match=r"must be real") as error:
+            e.unwrapped.step(np.ones(5_000_000, dtype=np.complex64))
+        assert len(str(error.value)) < 300 and "shape (5000000,)" in str(error.value)
+    finally:
+        e.close()
+    for kwargs, message in ((dict(curriculum="no"), "curriculum must be True or False, got 'no'"),
+                            (dict(force_noise_std=-1.0), "force_noise_std must be a finite number >= 0"),
+                            (dict(torque_noise_std=float("nan")), "torque_noise_std must be a finite number >= 0")):
+        with pytest.raises(ValueError, match=message):
+            vt_robosuite.make("DoorOpen-v0", **kwargs)

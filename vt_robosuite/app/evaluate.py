@@ -65,6 +65,8 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     policy_dir, trained_task = resolve_policy_dir(args.policy_path, args.revision)
     task = resolve_task(args.task or trained_task or "DoorOpen-v0")
+    out = args.json or Path(f"eval-{task}-{args.occlusion or 'default'}-s{args.seed}.json")
+    _check_writable(out)  # before the episodes: a summary that cannot be written should not cost their time
     slac = load_pretrained_policy(policy_dir, args.device)
     slac.eval()
     camera = int(slac.config.image_size)
@@ -91,10 +93,22 @@ def _run(args: argparse.Namespace) -> int:
     result = {"policy": str(args.policy_path), "policy_dir": str(policy_dir), "task": task,
               "encoder": slac.config.encoder, "occlusion": args.occlusion or "default", "seed": args.seed,
               **summary.as_dict(), "hardware": report.hardware(args.device)}
-    out = args.json or Path(f"eval-{task}-{args.occlusion or 'default'}-s{args.seed}.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     print(f"{task} ({slac.config.encoder}, occlusion {result['occlusion']}): success rate "
           f"{summary.success_rate:.3f} ({summary.successes}/{summary.episodes}), 95% CI [{low:.3f}, {high:.3f}]; "
           f"mean return {summary.return_mean:.2f} ± {summary.return_std:.2f}; summary {out}")
     return 0
+
+
+def _check_writable(path: Path) -> None:
+    from vt_robosuite.app.checkpoint import describe_os_error
+
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a"):
+            pass
+    except OSError as error:
+        raise UsageError(f"--json {path}: cannot write the summary there ({describe_os_error(error)})") from None
+    if not existed:
+        path.unlink()

@@ -128,6 +128,9 @@ def validate(config: RunConfig) -> None:
                  "actor_critic_updates_per_round", "baseline_episodes"):
         if getattr(s, name) < 0:
             raise UsageError(f"{name} must be >= 0, got {getattr(s, name)}")
+    for name in ("curriculum", "video"):
+        if not isinstance(getattr(s, name), bool):
+            raise UsageError(f"{name} must be true or false, got {getattr(s, name)!r}")
     if s.eval_stochastic_episodes is not None and not s.eval_stochastic_episodes >= 0:
         raise UsageError(f"eval_stochastic_episodes must be >= 0 or none, got {s.eval_stochastic_episodes}")
     if s.checkpoint_every_minutes is not None and not s.checkpoint_every_minutes > 0:

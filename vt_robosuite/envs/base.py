@@ -29,6 +29,7 @@ Subclasses implement robosuite's hooks: ``_load_task(arena)`` (objects and extra
 
 from __future__ import annotations
 
+import numbers
 from collections import OrderedDict
 
 import numpy as np
@@ -50,6 +51,13 @@ SUCCESS_BONUS = 25.0  # sparse reward on success, every task (the original bench
 #: Control scheme (see the module docstring): 5 Hz control, 4 ms physics steps, 50 physics steps per control step.
 PHYSICS_TIMESTEP = 0.004  # s
 TASK_CAMERA = "vt_taskview"
+
+
+def _short(values: np.ndarray, shown: int = 8) -> str:
+    """An array for an error message: its first values and its shape, whatever its size."""
+    flat = values.reshape(-1)
+    head = ", ".join(str(v) for v in flat[:shown].tolist())
+    return f"[{head}{', ...' if flat.size > shown else ''}] (shape {values.shape})"
 
 
 class VTManipulationEnv(ManipulationEnv):
@@ -95,7 +103,12 @@ class VTManipulationEnv(ManipulationEnv):
             raise ValueError(f"camera_size must be >= 8, got {camera_size}")
         self.camera_size = int(camera_size)
         self.render_size = int(render_size)
+        if not isinstance(curriculum, (bool, np.bool_)):  # bool("no") would switch it on
+            raise ValueError(f"curriculum must be True or False, got {curriculum!r}")
         self.curriculum = bool(curriculum)
+        for name, value in (("force_noise_std", force_noise_std), ("torque_noise_std", torque_noise_std)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (value >= 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0 (the noise's standard deviation), got {value!r}")
         self.force_noise_std = float(force_noise_std)
         self.torque_noise_std = float(torque_noise_std)
         self._cameras = None
@@ -252,7 +265,8 @@ class VTManipulationEnv(ManipulationEnv):
     def check_action(self, action) -> np.ndarray:
         """Validate and clip an action; raises ``ValueError`` (nothing touched) when it is malformed."""
         if np.iscomplexobj(action):  # float64 conversion would drop the imaginary part with only a warning
-            raise ValueError(f"action of shape ({self.task_action_dim},) must be real, got complex {np.asarray(action).tolist()}")
+            raise ValueError(f"action of shape ({self.task_action_dim},) must be real, got complex "
+                             f"{_short(np.asarray(action))}")
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as e:
