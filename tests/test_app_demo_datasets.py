@@ -43,6 +43,7 @@ def fake_dataset(root, *, task: str = "Hook the door's handle from the side and 
                      if v["dtype"] == "float32"}
             frame["observation.images.taskview"] = rng.integers(0, 255, (image, image, 3), dtype=np.uint8)
             frame.update({"next.done": np.array([step == 2]), "next.terminated": np.array([step == 2]),
+                          "next.truncated": np.array([False]),
                           "next.success": np.array([step == 2]), "task": task})
             dataset.add_frame(frame)
         dataset.save_episode()

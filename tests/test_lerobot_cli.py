@@ -93,10 +93,10 @@ def test_recorded_dataset_loads_with_lerobot(expert_dataset):
     shapes = {key: tuple(ft["shape"]) for key, ft in dataset.features.items()}
     assert {k: shapes[k] for k in ("observation.images.taskview", "observation.state", "observation.wrench",
                                    "observation.wrench_history", "action", "next.reward", "next.done",
-                                   "next.terminated", "next.success")} == {
+                                   "next.truncated", "next.terminated", "next.success")} == {
         "observation.images.taskview": (84, 84, 3), "observation.state": (10,), "observation.wrench": (6,),
         "observation.wrench_history": (25, 6), "action": (3,), "next.reward": (1,), "next.done": (1,),
-        "next.terminated": (1,), "next.success": (1,)}
+        "next.truncated": (1,), "next.terminated": (1,), "next.success": (1,)}
     assert dataset.features["observation.images.taskview"]["dtype"] == "video"
     assert dataset.meta.video_keys == ["observation.images.taskview"]
 

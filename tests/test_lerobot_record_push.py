@@ -26,6 +26,7 @@ def test_record_push_to_hub_then_pull(loopback_hub, tmp_path, capsys):  # noqa: 
     assert pulled.meta.video_keys == ["observation.images.taskview"]
     assert pulled[2]["observation.images.taskview"].shape == (3, 84, 84)  # the video came along and decodes
     assert pulled[2]["next.done"].item() and not pulled[2]["next.terminated"].item()  # time limit (the expert needs ~5)
+    assert pulled[2]["next.truncated"].item() and not pulled[1]["next.truncated"].item()  # LeRobot's own name for it
     card = DatasetCard.load(tmp_path / "pulled" / "README.md")
     assert "DoorOpen-v0" in card.data.tags
     assert "vt-slac record --task DoorOpen-v0 --policy expert --episodes 1" in card.text

@@ -14,7 +14,8 @@ and what the step returned:
     action                        float32 (A,)
     next.reward                   float32 (1,)
     next.done                     bool (1,)         the episode ended here (task termination or time limit)
-    next.terminated               bool (1,)         ended by the task itself (not the time limit)
+    next.truncated                bool (1,)         ended by the time limit (LeRobot's name; done = terminated or truncated)
+    next.terminated               bool (1,)         ended by the task itself (what `--demos` bootstraps on)
     next.success                  bool (1,)         info["is_success"] after the step
     task                          string            the task's plain-language instruction (the env's `task`)
 
@@ -143,6 +144,7 @@ def dataset_features(env_config) -> dict[str, dict]:
         **env_config.dataset_features(),
         "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
         "next.done": flag,
+        "next.truncated": flag,
         "next.terminated": flag,
         "next.success": flag,
     }
@@ -156,6 +158,7 @@ def make_frame(env_config, obs: dict, action: np.ndarray, reward: float, termina
     frame["action"] = np.asarray(action, dtype=np.float32)
     frame["next.reward"] = np.array([reward], dtype=np.float32)
     frame["next.done"] = np.array([terminated or truncated])
+    frame["next.truncated"] = np.array([truncated and not terminated])
     frame["next.terminated"] = np.array([terminated])
     frame["next.success"] = np.array([success])
     frame["task"] = env_config.task_description

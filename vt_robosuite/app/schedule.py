@@ -100,10 +100,10 @@ def _cpu_quick(task: str) -> Schedule:
 def _cpu_learn(task: str) -> Schedule:
     # The schedule for learning curves on a CPU (hours, not the 15-minute main job): the original's 10k random
     # warm-up steps, a few thousand model pre-training updates, then one model and one actor-critic update per env
-    # step, up to 30k env steps. The replay holds 30k frames: every env step, but each episode also stores its reset
-    # frame and S - 1 padding frames, so over 150-200 episodes the last 1.2-1.6k steps evict as many of the first
-    # random ones. Model batches of 16 distinct sequences (128 actor-critic windows cut from them) at 64 px keep an
-    # update affordable on CPU.
+    # step, up to 30k env steps, evaluated on 20 episodes (mean action) and 20 more (sampled actions). The replay
+    # holds 30k frames: every env step, but each episode also stores its reset frame and S + W - 2 = 14 padding
+    # frames, so over 150-200 episodes the last 2-3k steps evict as many of the first random ones. Model batches of
+    # 16 distinct sequences (128 actor-critic windows cut from them) at 64 px keep an update affordable on CPU.
     # PegInsertion sees the paper's 84 px: the hole's 7.6 mm of clearance asks more of the image than the door, and
     # at 64 px the cell stayed under 50 % to 30k env steps where at 84 px it passed it, in 1.3x the wall clock
     # (docs/training.md). vtt's 14-px patches tile 84 px (6x6 = 36 image tokens), 16-px ones 64 px.

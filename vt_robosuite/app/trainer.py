@@ -156,10 +156,12 @@ class Trainer:
         return self._ready
 
     def _collecting(self) -> bool:
-        """Random actions: until initial_random_steps, and to the end of the episode in progress then, so that the
-        model pre-training and its checkpoint come between two episodes (a resume from there is exact)."""
+        """Random actions: until initial_random_steps, and, where model pre-training follows, to the end of the
+        episode in progress then, so that the pre-training and its checkpoint come between two episodes (a resume
+        from there is exact)."""
+        pretraining_next = self.counters.pretrain_updates < self.schedule.pretrain_model_updates
         return (self.counters.env_steps < self.schedule.initial_random_steps
-                or (self._episode_open and self._episode_collecting))
+                or (self._episode_open and self._episode_collecting and pretraining_next))
 
     def train(self) -> int:
         """Run to `total_env_steps` (or until SIGINT/SIGTERM). Returns the exit status."""
