@@ -367,3 +367,15 @@ def test_a_huge_bad_action_gives_a_short_message_and_bad_settings_are_refused():
                             (dict(torque_noise_std=float("nan")), "torque_noise_std must be a finite number >= 0")):
         with pytest.raises(ValueError, match=message):
             vt_robosuite.make("DoorOpen-v0", **kwargs)
+
+
+def test_a_bad_seed_is_refused_and_the_env_works_on():
+    e = vt_robosuite.make("ToyReach-v0")
+    try:
+        with pytest.raises(Exception, match="Seed must be a python integer"):
+            e.reset(seed="0")
+        e.reset(seed=0)
+        obs, reward, terminated, truncated, info = e.step(np.zeros(e.action_space.shape, dtype=np.float32))
+        assert np.isfinite(reward)
+    finally:
+        e.close()

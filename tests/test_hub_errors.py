@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import socket
+from pathlib import Path
 
 import pytest
 from hub_fixture import OTHER_USER, READ_TOKEN, USER, loopback_hub  # noqa: F401 - the fixture
@@ -96,6 +97,8 @@ def test_missing_repo_and_missing_revision(loopback_hub, policy):  # noqa: F811
     with pytest.raises(hub.HubNotFoundError, match="no such repo") as err:
         hub.resolve_pretrained_path(f"{USER}/does-not-exist")
     assert "check the id" in str(err.value).lower()
+    # a mistyped relative folder reads as a repo id too: the message says there was no such folder either
+    assert f"there is no local folder {Path.cwd() / USER / 'does-not-exist'}" in str(err.value)
     hub.push_policy(policy, f"{USER}/real")
     with pytest.raises(hub.HubNotFoundError, match="no revision 'v9'"):
         hub.resolve_pretrained_path(f"{USER}/real", revision="v9")

@@ -195,9 +195,13 @@ def resolve_pretrained_path(path_or_repo_id: str | Path, *, revision: str | None
             f"{repo_id!r} is neither an existing local folder nor a Hub repo id of the form USER/NAME")
     from huggingface_hub import snapshot_download
 
-    with hub_errors(repo_id, repo_type, "download", revision):
-        return Path(snapshot_download(repo_id=repo_id, repo_type=repo_type, revision=revision,
-                                      allow_patterns=allow_patterns))
+    try:
+        with hub_errors(repo_id, repo_type, "download", revision):
+            return Path(snapshot_download(repo_id=repo_id, repo_type=repo_type, revision=revision,
+                                          allow_patterns=allow_patterns))
+    except HubError as error:  # `data/demos` may be a mistyped folder as well as a repo id: say both
+        raise type(error)(f"{error} (Read as a Hub repo id because there is no local folder {path.resolve()}.)") \
+            from None
 
 
 def download_policy(repo_id: str, revision: str | None = None) -> Path:

@@ -104,8 +104,10 @@ def register_envs() -> None:
     for name, spec in TASKS.items():
         env_id = f"{NAMESPACE}/{name}"
         if env_id not in gym.registry:
+            # no PassiveEnvChecker: after one failed first reset (a bad seed) it breaks every later step with a
+            # TypeError of its own; tests/test_envs.py runs gymnasium's full check_env on every task instead
             gym.register(id=env_id, entry_point=spec.entry_point, kwargs=dict(spec.kwargs),
-                         max_episode_steps=spec.max_episode_steps)
+                         max_episode_steps=spec.max_episode_steps, disable_env_checker=True)
 
 
 def make(name: str, **kwargs) -> gym.Env:
