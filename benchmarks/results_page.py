@@ -26,6 +26,10 @@ def _float(value) -> float | None:
         return None
 
 
+def _num(value: float) -> str:
+    return f"{value:.0f}" if abs(value) >= 10 else f"{value:.2f}"
+
+
 def _pooled(rows: list[dict], rate: str, count: str) -> tuple[float, int] | None:
     """(pooled success rate, episodes) of the last LATE rows that have both columns."""
     pairs = [(_float(r.get(rate)), _float(r.get(count))) for r in rows]
@@ -63,10 +67,16 @@ def cell_line(facts: dict, rows: list[dict]) -> str:
     last = rows[-1]
     q, ret = _float(last.get("start_q")), _float(last.get("start_return"))
     if q is not None and ret is not None:
-        parts.append(f"at the last evaluation the critics' start value {q:.0f} against a discounted return of {ret:.0f}")
+        parts.append(f"at the last evaluation the critics' start value {_num(q)} against a discounted return of "
+                     f"{_num(ret)}")
     if facts.get("hardware"):
         parts.append(f"ran on {facts['hardware']}")
     return "- " + "; ".join(parts) + "."
+
+
+def _shown(path: Path) -> str:
+    """A folder as the page names it: relative to the repository where it lies inside it."""
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
 def page(results: Path, name: str, out: Path) -> str:
@@ -87,7 +97,7 @@ def page(results: Path, name: str, out: Path) -> str:
     lines = [
         "# Results: the comparison",
         "",
-        f"Written by `uv run python benchmarks/results_page.py` from `{results.relative_to(ROOT)}/` (each cell's "
+        f"Written by `uv run python benchmarks/results_page.py` from `{_shown(results)}/` (each cell's "
         "CSV and JSON, the table and the figure `vt-slac compare` drew); rerun it after new cells land.",
         "",
         f"![{name}]({figure})",
