@@ -94,7 +94,7 @@ def test_push_then_pull_in_a_fresh_cache(loopback_hub, tmp_path, monkeypatch, ca
     data = card.data
     assert data.library_name == "lerobot"
     assert data.license == "apache-2.0"
-    assert {"robotics", "visuo-tactile", "slac", "DoorOpen-v0"} <= set(data.tags)
+    assert {"robotics", "visuo-tactile", "slac", "vt_slac", "DoorOpen-v0"} <= set(data.tags)
     assert data.eval_results[0].metric_type == "success_rate"
     assert data.eval_results[0].metric_value == 0.65
     assert data.success_rate_ci95 == [0.4329, 0.8188]

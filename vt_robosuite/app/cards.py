@@ -87,7 +87,8 @@ def render_model_card(facts: ModelCardFacts, repo_id: str, *, license: str = DEF
     """A `huggingface_hub.ModelCard` from `hub_cards/model_card.md` (package data) with the metadata the Hub indexes."""
     from huggingface_hub import ModelCard, ModelCardData
 
-    tags = list(dict.fromkeys([*CARD_TAGS, "lerobot", "vt_robosuite", *( [facts.task] if facts.task else []),
+    # the policy type as a tag, as LeRobot's own cards carry theirs (`act`, `diffusion`)
+    tags = list(dict.fromkeys([*CARD_TAGS, "lerobot", "vt_slac", "vt_robosuite", *([facts.task] if facts.task else []),
                                *([f"encoder-{facts.encoder}"] if facts.encoder else []), *tags]))
     card_data = ModelCardData(
         license=license, library_name="lerobot", pipeline_tag="robotics", tags=tags,
